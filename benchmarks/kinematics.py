@@ -17,7 +17,6 @@ shared, so read the ratios. Prints:
 from __future__ import annotations
 
 import argparse
-import ctypes
 import statistics
 import time
 import tracemalloc
@@ -74,16 +73,15 @@ def warm_fk(mech: pm_pin.Mechanism) -> None:
     line = f"warm single FK (1 kHz loop): Python median {statistics.median(py) / 1e3:5.2f} us"
     if mech.servo_backend == "c":
         comp = loop(mech.servo_fk)
-        # the floor: the compiled Newton alone, inputs already in ctypes buffers
+        # the floor: the compiled Newton alone, inputs already in its call buffers
         lib = mech._compiled
-        sbuf, rbuf, nbuf = lib._s, lib._R, lib._n
         bare = []
         for _ in range(5):
             for sk, Rk in zip(s, traj.R, strict=True):
-                sbuf[0], sbuf[1], sbuf[2] = (1e3 * sk).tolist()
-                rbuf[:] = Rk.ravel().tolist()
+                lib._s[:] = 1e3 * sk
+                lib._R[:] = Rk
                 t0 = time.perf_counter_ns()
-                lib._fk(sbuf, rbuf, ctypes.byref(nbuf))
+                lib._fk(*lib._args)
                 bare.append(time.perf_counter_ns() - t0)
         line += (
             f", compiled {statistics.median(comp) / 1e3:5.2f} us | floor: the C Newton "

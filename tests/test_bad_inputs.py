@@ -76,6 +76,33 @@ NOT_ROTATIONS: list[Case] = [
     ("jacobian-inverse", lambda: MECH.jacobian_inverse(REFLECT), InvalidArgument, "reflection"),
     ("singularity", lambda: MECH.singularity_report(NOT_ROT), InvalidArgument, "rotation"),
     ("fk-guess", lambda: MECH.fk(S_HOME, guess=NOT_ROT), InvalidArgument, "guess is not a rot"),
+    # the servo loop's compiled FK checks as the Python one does (Newton from a matrix
+    # that is not a rotation would return one that is not either)
+    (
+        "servo-fk-guess",
+        lambda: MECH.servo_fk(S_HOME, NOT_ROT),
+        InvalidArgument,
+        "guess is not a rot",
+    ),
+    ("servo-fk-reflection", lambda: MECH.servo_fk(S_HOME, REFLECT), InvalidArgument, "reflection"),
+    (
+        "servo-fk-guess-nan",
+        lambda: MECH.servo_fk(S_HOME, np.full((3, 3), np.nan)),
+        InvalidArgument,
+        "NaN",
+    ),
+    (
+        "servo-fk-guess-shape",
+        lambda: MECH.servo_fk(S_HOME, np.eye(4)),
+        InvalidArgument,
+        "(..., 3, 3)",
+    ),
+    (
+        "servo-fk-guess-list",
+        lambda: MECH.servo_fk(S_HOME, NOT_ROT.tolist()),
+        InvalidArgument,
+        "not a rot",
+    ),
     (
         "fk-batch-guess",
         lambda: MECH.fk(np.stack([S_HOME] * 2), guess=REFLECT),
@@ -146,6 +173,14 @@ NUMBERS: list[Case] = [
     ("fk-tol-nan", lambda: MECH.fk(S_HOME, tol=np.nan), InvalidArgument, "tol"),
     ("fk-max-iter", lambda: MECH.fk(S_HOME, max_iter=0), InvalidArgument, "max_iter"),
     ("fk-travels-nan", lambda: MECH.fk([np.nan, 0.1, 0.1]), InvalidArgument, "NaN"),
+    (
+        "servo-fk-travels-nan",
+        lambda: MECH.servo_fk(np.array([np.nan, 0.1, 0.1]), EYE),
+        InvalidArgument,
+        "NaN",
+    ),
+    ("servo-fk-travels-shape", lambda: MECH.servo_fk([0.1, 0.1], EYE), InvalidArgument, "shape"),
+    ("servo-fk-travels-text", lambda: MECH.servo_fk("abc", EYE), InvalidArgument, "s"),
     (
         "jacobian-broadcast",
         lambda: MECH.jacobian(np.stack([R1] * 2), np.stack([S_HOME] * 3)),
@@ -258,6 +293,12 @@ ASSEMBLY: list[Case] = [
         "pose (1,)",
     ),
     ("fk-off-rail", lambda: MECH.fk([0.3, 0.1, 0.1]), NotAssemblable, "outside its rail"),
+    (
+        "servo-fk-off-rail",
+        lambda: MECH.servo_fk(np.array([0.3, 0.1, 0.1]), EYE),
+        NotAssemblable,
+        "rail",
+    ),
     ("fk-all-leg", lambda: MECH.fk_all([0.0, 0.0, 0.0]), NotAssemblable, "cannot close"),
     (
         "fk-trajectory-no-pose",

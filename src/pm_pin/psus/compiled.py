@@ -12,7 +12,9 @@ The C's contract is the LinuxCNC one: travels in, orientation out, Newton from t
 guess (then once from home), an error rather than a pose outside the working mode
 (each leg on its IK branch, det K of the home pose's sign), residual below
 :data:`COMPILED_FK_TOL_MM` (1e-12 mm, tighter than LinuxCNC's 1e-10 mm so that
-it agrees with the Python forward kinematics to 1e-12 rad).
+it agrees with the Python forward kinematics to 1e-12 rad). The exported entry point
+refuses a guess that is not a rotation (the check of :mod:`pm_pin.validate`, in C),
+and the Python side words every refusal as the Python forward kinematics does.
 
 The building and caching is :mod:`pm_pin.psus.cbuild`'s, shared with the batch
 inverse kinematics of :mod:`pm_pin.psus.cbatch`.
@@ -26,12 +28,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pm_pin.errors import AssemblyModeChange, ConvergenceError, NotAssemblable
+from pm_pin import validate
+from pm_pin.errors import AssemblyModeChange, ConvergenceError, InvalidArgument, NotAssemblable
 from pm_pin.psus.cbuild import build_library, find_compiler
 from pm_pin.psus.cbuild import cache_dir as cache_dir  # where the libraries are kept
 from pm_pin.psus.ckernel import ERROR_CODES, FK_MAX_ITERATIONS
 from pm_pin.psus.ckernel import kinematics_c_source as _source
 from pm_pin.psus.params import MechanismParams
+from pm_pin.validate import ROTATION_TOL
 
 FloatArray = NDArray[np.float64]
 
@@ -39,12 +43,38 @@ FloatArray = NDArray[np.float64]
 #: 1e-10 mm, so that a pose agrees with the Python one (1e-13 m) to 1e-12 rad.
 COMPILED_FK_TOL_MM = 1e-12
 
-#: Exported entry points around the static C kernel (plain doubles, [mm]).
+#: The API's own code for a guess that is not a rotation (the kernel's codes are -1..-14).
+GUESS_NOT_ROTATION = -101
+
+#: Exported entry points around the static C kernel (plain doubles, [mm]). The FK
+#: checks its guess as :func:`pm_pin.validate.rows_are_rotation` does (max |R^T R - I|
+#: <= tol, det R > 0, false for NaN): Newton from a matrix that is not a rotation would
+#: return one that is not either.
 _API = r"""
+static int pmk_api_is_rotation(const double *R)
+{
+    const double tol = PMK_API_ROTATION_TOL, lo = -PMK_API_ROTATION_TOL;
+    const double a0 = R[0], b0 = R[1], c0 = R[2];
+    const double a1 = R[3], b1 = R[4], c1 = R[5];
+    const double a2 = R[6], b2 = R[7], c2 = R[8];
+    const double e[6] = {
+        a0 * a0 + a1 * a1 + a2 * a2 - 1.0, b0 * b0 + b1 * b1 + b2 * b2 - 1.0,
+        c0 * c0 + c1 * c1 + c2 * c2 - 1.0, a0 * b0 + a1 * b1 + a2 * b2,
+        a0 * c0 + a1 * c1 + a2 * c2, b0 * c0 + b1 * c1 + b2 * c2};
+    int k;
+    for (k = 0; k < 6; k++)
+        if (!(lo <= e[k] && e[k] <= tol))
+            return 0;
+    return a0 * (b1 * c2 - b2 * c1) - b0 * (a1 * c2 - a2 * c1) + c0 * (a1 * b2 - a2 * b1) > 0.0;
+}
+
 int pmk_api_fk(const double *s, double *R, int *iterations)
 {
     double M[3][3];
     int k, code;
+    *iterations = 0;
+    if (!pmk_api_is_rotation(R))
+        return PMK_API_GUESS_NOT_ROTATION;
     for (k = 0; k < 9; k++)
         M[k / 3][k % 3] = R[k];
     code = pmk_fk_matrix(s, M, iterations);
@@ -65,23 +95,33 @@ int pmk_api_ik(const double *R, double *s, int *leg)
 """
 
 
+def _api_source() -> str:
+    return (
+        f"#define PMK_API_ROTATION_TOL {ROTATION_TOL!r}\n"
+        f"#define PMK_API_GUESS_NOT_ROTATION ({GUESS_NOT_ROTATION})\n" + _API
+    )
+
+
 class CompiledKinematics:
     """The C kinematics of one parameter set, loaded from its shared library.
 
-    Not thread-safe (it keeps its call buffers).
+    Not thread-safe (it keeps its call buffers: numpy arrays whose memory the C reads
+    and writes, so that a call converts no Python floats through ctypes).
     """
 
     def __init__(self, library: Path) -> None:
         self.library = library
         lib = ctypes.CDLL(str(library))
-        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
-        self._fk = lib.pmk_api_fk
-        self._fk.argtypes, self._fk.restype = (dp, dp, ip), ctypes.c_int
-        self._ik = lib.pmk_api_ik
-        self._ik.argtypes, self._ik.restype = (dp, dp, ip), ctypes.c_int
-        self._s = (ctypes.c_double * 3)()
-        self._R = (ctypes.c_double * 9)()
+        dp = ctypes.POINTER(ctypes.c_double)
+        # No argtypes: they would convert every argument on each call (~0.6 us of a
+        # ~1 us call); the only arguments ever passed are the pointers made here.
+        self._fk, self._ik = lib.pmk_api_fk, lib.pmk_api_ik
+        self._fk.restype = self._ik.restype = ctypes.c_int
+        #: The call buffers: travels [mm], the orientation (row-major), the count out.
+        self._s = np.zeros(3)
+        self._R = np.zeros((3, 3))
         self._n = ctypes.c_int(0)
+        self._args = (self._s.ctypes.data_as(dp), self._R.ctypes.data_as(dp), ctypes.byref(self._n))
         #: Newton iterations of the last :meth:`fk` call.
         self.iterations = 0
 
@@ -89,29 +129,40 @@ class CompiledKinematics:
         """Orientation (3, 3) for slider travels ``s`` [m] (3,), Newton from ``guess`` (3, 3).
 
         Raises:
+            InvalidArgument: ``s`` not three finite numbers, ``guess`` not a rotation.
             NotAssemblable: a travel outside its rail.
             AssemblyModeChange: the only pose found is outside the working mode.
             ConvergenceError: no convergence, or a singular Jacobian.
         """
-        sv = np.asarray(s, dtype=float)
-        self._s[0], self._s[1], self._s[2] = (1e3 * sv).tolist()
-        self._R[:] = np.asarray(guess, dtype=float).ravel().tolist()
-        code = self._fk(self._s, self._R, ctypes.byref(self._n))
+        if not (type(s) is np.ndarray and s.shape == (3,) and s.dtype == np.float64):
+            s = validate.finite_array(s, "s", (3,), "m")
+            if s.shape != (3,):
+                raise InvalidArgument("s", f"must have shape (3,), got {s.shape}")
+        if not (type(guess) is np.ndarray and guess.shape == (3, 3) and guess.dtype == np.float64):
+            guess = validate.rotation(guess, "guess")
+        np.multiply(s, 1e3, out=self._s)
+        self._R[...] = guess  # the C checks it is a rotation
+        code = self._fk(*self._args)
         self.iterations = self._n.value
         if code != 0:
-            _raise_fk(code, sv)
-        return np.array(self._R[:]).reshape(3, 3)
+            _raise_fk(code, s, guess)
+        return self._R.copy()
 
     def ik(self, R: ArrayLike) -> FloatArray:
         """Slider travels [m] (3,) for one orientation (3, 3); ValueError if unreachable."""
-        self._R[:] = np.asarray(R, dtype=float).ravel().tolist()
-        code = self._ik(self._R, self._s, ctypes.byref(self._n))
+        self._R[...] = validate.rotation(R, "R")
+        code = self._ik(self._args[1], self._args[0], self._args[2])
         if code != 0:
             raise ValueError(f"leg {self._n.value + 1} cannot reach (C code {code})")
-        return 1e-3 * np.array(self._s[:])
+        return 1e-3 * self._s
 
 
-def _raise_fk(code: int, s: FloatArray) -> None:
+def _raise_fk(code: int, s: FloatArray, guess: ArrayLike) -> None:
+    """The error of a failed C forward kinematics, worded as the Python one's."""
+    if code == GUESS_NOT_ROTATION:
+        validate.rotation(guess, "guess")  # words the refusal
+        raise InvalidArgument("guess", f"is not a rotation matrix to {ROTATION_TOL:g}")
+    validate.finite_array(s, "s", (3,), "m")  # a NaN travel: named as such
     names = {v: k for k, v in ERROR_CODES.items()}
     name = names.get(code, str(code))
     if name == "FK_JOINT_OUT_OF_RANGE":
@@ -133,7 +184,7 @@ def compiled_kinematics(
 ) -> CompiledKinematics | None:
     """The compiled kinematics of ``params`` (built on first use), or None without a compiler."""
     p = MechanismParams() if params is None else params
-    source = "#include <math.h>\n" + _source(p, COMPILED_FK_TOL_MM) + _API
+    source = "#include <math.h>\n" + _source(p, COMPILED_FK_TOL_MM) + _api_source()
     cc = find_compiler(compiler)
     if cc is None:
         return None
