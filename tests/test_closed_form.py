@@ -34,6 +34,7 @@ from pm_pin.rotations import (
     rotation_z,
     tilt_torsion,
 )
+from pm_pin.trajectory import paper_motion
 
 # Poses in the reachable workspace of the paper's geometry, away from the
 # type II singularity (which crosses the workspace).
@@ -729,3 +730,49 @@ def test_compiled_and_numpy_batch_ik_refuse_alike(rng: np.random.Generator) -> N
         k.ik(batches["not a rotation"], on_unreachable="mask")
     with pytest.raises(InvalidArgument, match="NaN"):
         k.ik(batches["nan"], check=False, on_unreachable="mask")
+
+
+def test_a_servo_loop_keeps_its_poses_rotations_and_exact() -> None:
+    """50,000 chained single-pose FK calls (each pose the next guess) along the paper's
+    motion, forth and back: every pose is a rotation to 1e-13 and the closed form's pose
+    (the IK's input) to 1e-12 rad. Without the re-orthonormalisation the Newton steps'
+    rounding shrank the columns by ~2e-17 a call (8e-13 here, 3e-12 after 2e5 calls: a
+    guess refused as no rotation after about a day at 1 kHz)."""
+    mech = pm_pin.Mechanism()
+    R = paper_motion("xyz", samples=1001).R
+    s = mech.ik(R)
+    order = np.concatenate([np.arange(len(s)), np.arange(len(s))[::-1]])
+    prev = R[0]
+    worst_rot = worst_pose = 0.0
+    for _ in range(25):
+        for k in order:
+            prev = mech.fk(s[k], prev)
+            worst_pose = max(worst_pose, float(angle_between(prev, R[k])))
+        worst_rot = max(worst_rot, float(np.abs(prev.T @ prev - np.eye(3)).max()))
+    assert worst_rot < 1e-13
+    assert worst_pose < 1e-12
+
+
+def test_the_servo_loops_predicted_step_changes_no_pose(rng: np.random.Generator) -> None:
+    """The single-pose FK starts a servo loop's Newton from the guess turned as the last
+    call turned. However wrong that prediction (here a random turn of up to ~1 rad put
+    in its place), the pose is the one the vectorised FK (no prediction) finds from the
+    same guess, in the same mode: a prediction that leads Newton to another mode is
+    dropped for a plain start."""
+    mech = pm_pin.Mechanism()
+    kin = mech.kinematics
+    n = 0
+    for _ in range(300):
+        R = exp_so3(rng.normal(size=3) * 0.3)
+        s, ok = mech.ik(R, on_unreachable="mask")
+        if not ok or float(mech.singularity_report(R).type2_condition) > 50.0:
+            continue
+        G = exp_so3(rng.normal(size=3) * 0.01) @ R
+        turn = tuple(float(v) for v in rng.normal(size=3) * 0.6)
+        kin._last_pose = (G.tolist(), None, turn)  # as if G were the last pose returned
+        got = mech.fk(s, G)
+        plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
+        assert float(angle_between(got, plain)) < 1e-12
+        assert float(angle_between(got, R)) < 1e-12
+        n += 1
+    assert n > 150

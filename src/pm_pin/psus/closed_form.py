@@ -38,7 +38,7 @@ import functools
 import math
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Literal, overload
+from typing import Literal, NoReturn, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -243,15 +243,22 @@ def _run_kernel(
 
 
 _IDENTITY = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+#: The last pose the single-pose FK returned (rows of plain floats), its R a_i
+#: (x_1, y_1, z_1, x_2, ...) [m] or None, and the turn [rad] that led to it from the
+#: pose returned before, when that was its guess, or None: a servo loop's next guess,
+#: whose first Newton evaluation then needs neither the rotation check nor the
+#: products R a_i, and whose first step is that turn again (a linear prediction along
+#: the path; one Newton step then meets the tolerance at 1 kHz).
+_LastPose = tuple[list[list[float]], tuple[float, ...] | None, tuple[float, float, float] | None]
 
 
 def _servo_inputs(
-    s: ArrayLike, guess: ArrayLike | None, check: bool
-) -> tuple[list[float], list[list[float]]] | None:
+    s: ArrayLike, guess: ArrayLike | None, check: bool, last: _LastPose | None
+) -> tuple[list[float], list[list[float]], bool] | None:
     """Travels and guess of one pose as plain floats, checked in floats (the servo loop's
-    fast path: a few hundred ns instead of numpy's microseconds), or None to take the
-    general path (other shapes or types, and every input that fails, whose error the
-    general path then words)."""
+    fast path: a few hundred ns instead of numpy's microseconds), and whether the guess
+    is the ``last`` pose returned; or None to take the general path (other shapes or
+    types, and every input that fails, whose error the general path then words)."""
     if type(s) is not np.ndarray or s.shape != (3,) or s.dtype != np.float64:
         return None
     if guess is None:
@@ -263,9 +270,12 @@ def _servo_inputs(
     sl = s.tolist()
     if not (math.isfinite(sl[0]) and math.isfinite(sl[1]) and math.isfinite(sl[2])):
         return None
+    if last is not None and rows == last[0]:  # the pose this FK returned last, from a
+        # checked guess: a rotation to 1e-14 (see _fk_scalar), no check needed
+        return sl, rows, True
     if check and guess is not None and not validate.rows_are_rotation(rows):
         return None
-    return sl, rows
+    return sl, rows, False
 
 
 def _one_travel_set(s: object, smax: list[float]) -> list[float] | None:
@@ -329,9 +339,13 @@ class _NewtonResult:
         start: (det K, l_i . u_i > 0 per leg) at the guess, or None.
         end: The same at the solution, or None.
         K: K at the solution (rows w_i x r_i) [m^2], or None.
+        x: R a_i at the solution as the iteration computed them, (x_1, y_1, z_1, x_2,
+            ...) [m]; None when R was changed after them (made a rotation again).
+        turn: The sum of the steps taken [rad] (about the rotation vector from the
+            guess to the solution, in the world frame), or None.
     """
 
-    __slots__ = ("K", "R", "end", "iterations", "residual", "start")
+    __slots__ = ("K", "R", "end", "iterations", "residual", "start", "turn", "x")
 
     def __init__(
         self,
@@ -341,6 +355,8 @@ class _NewtonResult:
         start: tuple[float, tuple[bool, ...]] | None = None,
         end: tuple[float, tuple[bool, ...]] | None = None,
         K: tuple[tuple[float, float, float], ...] | None = None,
+        x: tuple[float, ...] | None = None,
+        turn: tuple[float, float, float] | None = None,
     ) -> None:
         self.R = R
         self.iterations = iterations
@@ -348,6 +364,8 @@ class _NewtonResult:
         self.start = start
         self.end = end
         self.K = K
+        self.x = x
+        self.turn = turn
 
     def kappa_exceeds(self, limit: float) -> float | None:
         """cond(K) at the solution if it exceeds ``limit``, else None.
@@ -501,6 +519,8 @@ class ClosedFormKinematics:
         #: scalar Newton then skips the terms R[:, 2] a_i,z, each an exact zero (adding it
         #: changes a sum only when that sum is -0.0, and then only to +0.0)
         self._planar = all(v[2] == 0.0 for v in self._af)
+        #: The last pose the single-pose FK returned, and its R a_i (see :data:`_LastPose`).
+        self._last_pose: _LastPose | None = None
         s_home = self._ik_batch(np.eye(3), self.branch, True, True, compiled=False)[0]
         det_home = np.linalg.det(self._legs(np.eye(3), s_home)[1])
         #: Sign of det K at the home pose in the working mode (0 if not assemblable).
@@ -1065,43 +1085,74 @@ class ClosedFormKinematics:
                 iterate's, in mm).
             AssemblyModeChange: with ``keep_mode``, Newton reached another mode.
         """
-        fast = _servo_inputs(s, guess, check)  # plain floats, checked, for one pose
-        if fast is None or not _plain_settings(tol, max_iter, max_condition):
+        last = self._last_pose
+        fast = _servo_inputs(s, guess, check, last)  # plain floats, for one pose
+        x: tuple[float, ...] | None = None
+        first: tuple[float, float, float] | None = None
+        if fast is not None and _plain_settings(tol, max_iter, max_condition):
+            sl, Gl, known = fast
+            if known:  # a servo loop: start from the guess turned as the last call turned
+                assert last is not None
+                x, first = last[1], last[2]
+        else:
+            known = False
             v = _as_travels(s)
             tol = validate.positive(tol, "tol", "m")
             max_iter = validate.integer(max_iter, "max_iter", lo=1)
             if max_condition is not None:
                 max_condition = _max_condition(max_condition)
-        if fast is not None or (v.shape == (3,) and (guess is None or np.shape(guess) == (3, 3))):
-            if fast is None:
-                G = np.eye(3) if guess is None else _as_rotations(guess, check, "guess")
-                sl, Gl = v.tolist(), G.tolist()
-            else:
-                sl, Gl = fast
-            out = self._fk_scalar(sl, Gl, tol, max_iter)
-            if out.R is None:
-                self._explain_failure(np.array(sl), out, tol, max_iter)
-            if keep_mode and not out.same_mode:
-                raise AssemblyModeChange(
-                    None,
-                    float(angle_between(np.array(Gl), np.array(out.R))),
-                    math.nan,
-                    "other_mode",
-                    out.mode_change,
-                )
-            kappa = None if max_condition is None else out.kappa_exceeds(max_condition)
-            if kappa is not None:
-                raise AssemblyModeChange(
-                    None,
-                    float(angle_between(np.array(Gl), np.array(out.R))),
-                    math.nan,
-                    "near_type2",
-                    f"kappa_II = {kappa:.3g} > max_condition = {max_condition:g}",
-                )
-            return np.array(out.R)
-        return self._fk_batch(v, guess, tol, max_iter, keep_mode, check, max_condition)
+            if v.shape != (3,) or (guess is not None and np.shape(guess) != (3, 3)):
+                return self._fk_batch(v, guess, tol, max_iter, keep_mode, check, max_condition)
+            G = np.eye(3) if guess is None else _as_rotations(guess, check, "guess")
+            sl, Gl = v.tolist(), G.tolist()
+        out = self._fk_scalar(sl, Gl, tol, max_iter, x, first)
+        if first is not None and (out.R is None or not out.same_mode):
+            out = self._fk_scalar(sl, Gl, tol, max_iter, x)  # the prediction misled: plain
+        R = out.R
+        if (
+            R is not None
+            and (not keep_mode or out.same_mode)
+            and (max_condition is None or out.kappa_exceeds(max_condition) is None)
+        ):
+            if known or check or guess is None:  # a pose from a checked guess
+                turn = out.turn if known else None  # a path's step only from the last pose
+                if turn is not None and turn[0] ** 2 + turn[1] ** 2 + turn[2] ** 2 > 1e-2:
+                    turn = None  # more than 0.1 rad: a jump, not a servo period's turn
+                self._last_pose = (R, out.x, turn)
+            return np.array(R)
+        self._refuse_fk(sl, Gl, out, tol, max_iter, keep_mode, max_condition)
 
-    def _explain_failure(self, v: FloatArray, out: _NewtonResult, tol: float, it: int) -> None:
+    def _refuse_fk(
+        self,
+        sl: list[float],
+        Gl: list[list[float]],
+        out: _NewtonResult,
+        tol: float,
+        max_iter: int,
+        keep_mode: bool,
+        max_condition: float | None,
+    ) -> NoReturn:
+        """Raise the error of a single-pose FK whose Newton result ``out`` is refused."""
+        if out.R is None:
+            self._explain_failure(np.array(sl), out, tol, max_iter)
+        if keep_mode and not out.same_mode:
+            raise AssemblyModeChange(
+                None,
+                float(angle_between(np.array(Gl), np.array(out.R))),
+                math.nan,
+                "other_mode",
+                out.mode_change,
+            )
+        kappa = None if max_condition is None else out.kappa_exceeds(max_condition)
+        raise AssemblyModeChange(
+            None,
+            float(angle_between(np.array(Gl), np.array(out.R))),
+            math.nan,
+            "near_type2",
+            f"kappa_II = {kappa:.3g} > max_condition = {max_condition:g}",
+        )
+
+    def _explain_failure(self, v: FloatArray, out: _NewtonResult, tol: float, it: int) -> NoReturn:
         """Raise the error that says why Newton failed: bad travels, no mode, or the guess."""
         self.check_travels(v)
         self._check_assemblable_legs(v)
@@ -1119,11 +1170,22 @@ class ClosedFormKinematics:
         return float(np.max(self._closure_error(R, s)))
 
     def _fk_scalar(
-        self, s: list[float], R: list[list[float]], tol: float, max_iter: int
+        self,
+        s: list[float],
+        R: list[list[float]],
+        tol: float,
+        max_iter: int,
+        x: tuple[float, ...] | None = None,
+        first: tuple[float, float, float] | None = None,
     ) -> _NewtonResult:
         """Newton FK in plain floats; ``R`` is None when it fails (the caller explains why).
 
-        The three legs are written out (no inner loop): this is the servo loop's hot path.
+        ``x``: the products R a_i of the guess when known (the result's ``x`` of the
+        call that returned it), as the iteration would compute them. ``first``: a first
+        step [rad] to take from the guess instead of Newton's (a servo loop's predicted
+        turn; the mode at the guess is evaluated all the same, and the solution checked
+        on its own residual). The three legs are written out (no inner loop): this is
+        the servo loop's hot path.
         """
         smax = self._smax
         s0, s1, s2 = s
@@ -1148,9 +1210,14 @@ class ClosedFormKinematics:
         start: tuple[float, tuple[bool, ...]] | None = None
         fmax = math.inf
         it = 0
+        stepped = False  # a step was taken: R is the guess's no more
+        tx = ty = tz = 0.0  # the sum of the steps [rad]
         for it in range(max_iter + 1):
             # x_i = R a_i; g_i = k_i - w_i . x_i, f_i = g_i / L_i; K row i = w_i x x_i
-            if planar:  # a_i,z = 0: the sums without their +-0.0 (only an exact zero's sign)
+            if x is not None:  # the guess's, known
+                x0, y0, z0, x1, y1, z1, x2, y2, z2 = x
+                x = None
+            elif planar:  # a_i,z = 0: the sums without their +-0.0 (only an exact zero's sign)
                 x0, y0, z0 = r00 * a0x + r01 * a0y, r10 * a0x + r11 * a0y, r20 * a0x + r21 * a0y
                 x1, y1, z1 = r00 * a1x + r01 * a1y, r10 * a1x + r11 * a1y, r20 * a1x + r21 * a1y
                 x2, y2, z2 = r00 * a2x + r01 * a2y, r10 * a2x + r11 * a2y, r20 * a2x + r21 * a2y
@@ -1164,9 +1231,6 @@ class ClosedFormKinematics:
                 x2 = r00 * a2x + r01 * a2y + r02 * a2z
                 y2 = r10 * a2x + r11 * a2y + r12 * a2z
                 z2 = r20 * a2x + r21 * a2y + r22 * a2z
-            g0 = k0 - (w0x * x0 + w0y * y0 + w0z * z0)
-            g1 = k1 - (w1x * x1 + w1y * y1 + w1z * z1)
-            g2 = k2 - (w2x * x2 + w2y * y2 + w2z * z2)
             ka0, ka1, ka2 = w0y * z0 - w0z * y0, w0z * x0 - w0x * z0, w0x * y0 - w0y * x0
             kb0, kb1, kb2 = w1y * z1 - w1z * y1, w1z * x1 - w1x * z1, w1x * y1 - w1y * x1
             kc0, kc1, kc2 = w2y * z2 - w2z * y2, w2z * x2 - w2x * z2, w2x * y2 - w2y * x2
@@ -1174,39 +1238,85 @@ class ClosedFormKinematics:
             # other two only a step needs)
             m00, m01, m02 = kb1 * kc2 - kb2 * kc1, kb2 * kc0 - kb0 * kc2, kb0 * kc1 - kb1 * kc0
             det = ka0 * m00 + ka1 * m01 + ka2 * m02
-            # max(|f_0|, |f_1|, |f_2|) as the builtin takes it (a later one wins only if
-            # greater), without its call
-            fmax, f1, f2 = abs(g0 * il0), abs(g1 * il1), abs(g2 * il2)
-            if f1 > fmax:
-                fmax = f1
-            if f2 > fmax:
-                fmax = f2
-            done = fmax <= tol
-            if it == 0 or done:  # the mode: det K and the IK branch (l_i . u_i > 0) per leg
-                branch = (
-                    (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z > 0.0,
-                    (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z > 0.0,
-                    (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z > 0.0,
+            if first is not None:  # a predicted first step: at the guess only its mode
+                start = (
+                    det,
+                    (
+                        (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z > 0.0,
+                        (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z > 0.0,
+                        (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z > 0.0,
+                    ),
                 )
-                if it == 0:
-                    start = (det, branch)
-                if done:
-                    return _NewtonResult(
-                        [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]],
-                        it,
-                        fmax,
-                        start,
-                        (det, branch),
-                        ((ka0, ka1, ka2), (kb0, kb1, kb2), (kc0, kc1, kc2)),
+                if det == 0.0 or not math.isfinite(det):
+                    break
+                dx, dy, dz = first
+                first = None
+            else:
+                g0 = k0 - (w0x * x0 + w0y * y0 + w0z * z0)
+                g1 = k1 - (w1x * x1 + w1y * y1 + w1z * z1)
+                g2 = k2 - (w2x * x2 + w2y * y2 + w2z * z2)
+                # max(|f_0|, |f_1|, |f_2|) as the builtin takes it (a later one wins only if
+                # greater), without its call
+                fmax, f1, f2 = abs(g0 * il0), abs(g1 * il1), abs(g2 * il2)
+                if f1 > fmax:
+                    fmax = f1
+                if f2 > fmax:
+                    fmax = f2
+                done = fmax <= tol
+                if it == 0 or done:  # the mode: det K and the IK branch (l_i . u_i > 0) per leg
+                    branch = (
+                        (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z > 0.0,
+                        (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z > 0.0,
+                        (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z > 0.0,
                     )
-            if it == max_iter or det == 0.0 or not math.isfinite(det):
-                break
-            m10, m11, m12 = kc1 * ka2 - kc2 * ka1, kc2 * ka0 - kc0 * ka2, kc0 * ka1 - kc1 * ka0
-            m20, m21, m22 = ka1 * kb2 - ka2 * kb1, ka2 * kb0 - ka0 * kb2, ka0 * kb1 - ka1 * kb0
-            sc = -1.0 / det  # solve K d = -g
-            dx = sc * (m00 * g0 + m10 * g1 + m20 * g2)
-            dy = sc * (m01 * g0 + m11 * g1 + m21 * g2)
-            dz = sc * (m02 * g0 + m12 * g1 + m22 * g2)
+                    if it == 0:
+                        start = (det, branch)
+                    if done:
+                        xs: tuple[float, ...] | None = (x0, y0, z0, x1, y1, z1, x2, y2, z2)
+                        if stepped:
+                            # R a rotation to rounding: the steps' rounding shrinks or skews
+                            # its columns by ~1e-17 a call, which a servo loop (each guess the
+                            # last pose) would add up to a refused guess within a day; past
+                            # 1e-14, one first-order polar step R (3 I - R^T R) / 2 on R[:, :2]
+                            e00 = r00 * r00 + r10 * r10 + r20 * r20 - 1.0
+                            e11 = r01 * r01 + r11 * r11 + r21 * r21 - 1.0
+                            e01 = r00 * r01 + r10 * r11 + r20 * r21
+                            if not (
+                                -1e-14 <= e00 <= 1e-14
+                                and -1e-14 <= e11 <= 1e-14
+                                and -1e-14 <= e01 <= 1e-14
+                            ):
+                                h0, h1, q = 1.0 - 0.5 * e00, 1.0 - 0.5 * e11, 0.5 * e01
+                                r00, r01 = h0 * r00 - q * r01, h1 * r01 - q * r00
+                                r10, r11 = h0 * r10 - q * r11, h1 * r11 - q * r10
+                                r20, r21 = h0 * r20 - q * r21, h1 * r21 - q * r20
+                                xs = None  # the x above are the uncorrected R's
+                            elif not planar:
+                                xs = None  # they used the R[:, 2] replaced below
+                            # R[:, 2] = R[:, 0] x R[:, 1] (with planar anchors, not updated)
+                            r02, r12, r22 = (
+                                r10 * r21 - r20 * r11,
+                                r20 * r01 - r00 * r21,
+                                r00 * r11 - r10 * r01,
+                            )
+                        return _NewtonResult(
+                            [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]],
+                            it,
+                            fmax,
+                            start,
+                            (det, branch),
+                            ((ka0, ka1, ka2), (kb0, kb1, kb2), (kc0, kc1, kc2)),
+                            xs,
+                            (tx, ty, tz),
+                        )
+                if it == max_iter or det == 0.0 or not math.isfinite(det):
+                    break
+                m10, m11, m12 = kc1 * ka2 - kc2 * ka1, kc2 * ka0 - kc0 * ka2, kc0 * ka1 - kc1 * ka0
+                m20, m21, m22 = ka1 * kb2 - ka2 * kb1, ka2 * kb0 - ka0 * kb2, ka0 * kb1 - ka1 * kb0
+                sc = -1.0 / det  # solve K d = -g
+                dx = sc * (m00 * g0 + m10 * g1 + m20 * g2)
+                dy = sc * (m01 * g0 + m11 * g1 + m21 * g2)
+                dz = sc * (m02 * g0 + m12 * g1 + m22 * g2)
             xx, yy, zz = dx * dx, dy * dy, dz * dz
             th2 = xx + yy + zz
             if th2 > 1.0:  # damp steps larger than 1 rad
@@ -1214,8 +1324,12 @@ class ClosedFormKinematics:
                 dx, dy, dz = dx * scale, dy * scale, dz * scale
                 xx, yy, zz = dx * dx, dy * dy, dz * dz
                 th2 = 1.0
-            if th2 < 1e-16:
-                sa, sb = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+            tx, ty, tz = tx + dx, ty + dy, tz + dz
+            if th2 < 3e-5:  # a servo loop's steps: the series of sin(th) / th and
+                # (1 - cos th) / th^2, exact to rounding (their first terms left out,
+                # th^6 / 5040 and th^6 / 40320, are below 6e-18 here), without three calls
+                sa = 1.0 - th2 * (1.0 / 6.0 - th2 * (1.0 / 120.0))
+                sb = 0.5 - th2 * (1.0 / 24.0 - th2 * (1.0 / 720.0))
             else:
                 th = math.sqrt(th2)
                 sa, sb = math.sin(th) / th, (1.0 - math.cos(th)) / th2
@@ -1236,11 +1350,13 @@ class ClosedFormKinematics:
                 e10 * r01 + e11 * r11 + e12 * r21,
                 e20 * r01 + e21 * r11 + e22 * r21,
             )
-            r02, r12, r22 = (
-                e00 * r02 + e01 * r12 + e02 * r22,
-                e10 * r02 + e11 * r12 + e12 * r22,
-                e20 * r02 + e21 * r12 + e22 * r22,
-            )
+            stepped = True
+            if not planar:  # (with planar anchors R[:, 2] is not used until the end)
+                r02, r12, r22 = (
+                    e00 * r02 + e01 * r12 + e02 * r22,
+                    e10 * r02 + e11 * r12 + e12 * r22,
+                    e20 * r02 + e21 * r12 + e22 * r22,
+                )
         return _NewtonResult(None, it, fmax if math.isfinite(fmax) else math.inf)
 
     def _fk_batch(
