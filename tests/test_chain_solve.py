@@ -354,3 +354,75 @@ def test_simulation_drift_without_live_views_of_the_constraint_data() -> None:
     assert copies._drift_views is None
     assert res.max_drift > 1e-9
     assert res_copies.closure_drift == pytest.approx(res.closure_drift, rel=1e-9, abs=1e-15)
+
+
+#: Chains closed by points only: their c and G come from the point kernel.
+POINT_CHAINS = {
+    "stewart": (OWN / "stewart/robot.urdf", OWN / "stewart/robot.yaml"),
+    "5bar_iso3d": (EPR / "5bar_linkage_iso3d/robot.urdf", EPR / "5bar_linkage_iso3d/robot.yaml"),
+    "true_talos_2_legs": (
+        EPR / "true_talos_2_legs/talos_full_v2.urdf",
+        EPR / "true_talos_2_legs/robot.yaml",
+    ),
+}
+
+
+def _point_chain(name: str) -> ChainModel:
+    if name == "mechanism":
+        from pm_pin import Mechanism
+
+        return Mechanism().pinocchio()
+    u, y = POINT_CHAINS[name]
+    return ChainModel.from_files(u, y, meshes=False)
+
+
+def _closure_wise(cm: ChainModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """c and G from each closure's own frames: the plain path the kernel replaces."""
+    m, d = cm.model, cm.data
+    pin.forwardKinematics(m, d, q)
+    c = np.concatenate([cl.residual(m, d) for cl in cm.closures])
+    pin.computeJointJacobians(m, d)
+    return c, np.concatenate([cl.jacobian(m, d) for cl in cm.closures])
+
+
+@pytest.mark.parametrize("name", [*sorted(POINT_CHAINS), "mechanism"])
+def test_the_point_kernel_agrees_with_each_closures_frames(name: str, rng) -> None:
+    """The one-view residual and the stacked contact Jacobian against the frames' own,
+    off the manifold (where a wrong index, weight or sign shows) and on it."""
+    cm = _point_chain(name)
+    assert cm._points is not None  # the hot loops take the kernel
+    qs = [cm.q_home] + [
+        pin.integrate(cm.model, cm.q_home, rng.uniform(-0.5, 0.5, cm.nv)) for _ in range(5)
+    ]
+    for q in qs:
+        c, G = cm.residual_and_jacobian(q)
+        c0, G0 = _closure_wise(cm, q)
+        assert np.max(np.abs(c - c0)) <= 1e-15 * (1.0 + np.max(np.abs(c0)))
+        assert np.max(np.abs(G - G0)) <= 1e-15 * (1.0 + np.max(np.abs(G0)))
+
+
+def test_the_point_kernel_is_left_when_the_data_is_replaced(rng) -> None:
+    """The kernel reads the memory of the data it was made for: another data object
+    (a caller's) takes the frames' path, and gives that data's values."""
+    cm = _point_chain("stewart")
+    q = pin.integrate(cm.model, cm.q_home, rng.uniform(-0.3, 0.3, cm.nv))
+    c_kernel, G_kernel = cm.residual_and_jacobian(q)
+    cm.data = cm.model.createData()
+    c, G = cm.residual_and_jacobian(q)
+    c0, G0 = _closure_wise(cm, q)
+    assert np.array_equal(c, c0) and np.array_equal(G, G0)
+    assert np.allclose(c, c_kernel, rtol=0, atol=1e-15) and np.allclose(G, G_kernel, atol=1e-15)
+
+
+def test_the_point_kernel_is_refused_where_its_view_would_not_read_the_placements() -> None:
+    """A layout other than one block of column-major SE3s gives no kernel (frames' path)."""
+    from pm_pin.chain import points
+
+    cm = _point_chain("stewart")
+
+    class Shifted:  # a data whose placements sit elsewhere than the view would read
+        def __init__(self, data: pin.Data) -> None:
+            self.oMi = list(data.oMi)[::-1]
+
+    assert points._placements_view(cm.model, Shifted(cm.data)) is None
+    assert points._placements_view(cm.model, cm.data) is not None

@@ -26,7 +26,9 @@ how; a chain that does not assemble is refused with the gap of each closure
 that stays open.
 
 **Closures.** c(q) stacks every closure's residual ([m] for positions, [rad]
-for orientations), G = dc/dq its Jacobian (rows, nv). Some rows can be
+for orientations), G = dc/dq its Jacobian (rows, nv); a chain closed by
+points only evaluates both through :mod:`pm_pin.chain.points` (one view of
+the joint placements, one stacked contact Jacobian). Some rows can be
 redundant (a planar loop closed as '6d' repeats the plane's constraints).
 ``independent_rows`` is a maximal independent set of rows of G *on the
 constraint manifold* (at home, and at two projected configurations near it
@@ -66,6 +68,7 @@ from pm_pin.chain import replace as _replace
 from pm_pin.chain.closures import CLOSURE_KINDS, Closure, PointClosure
 from pm_pin.chain.home import HOME_TOL, did_you_mean, find_home, independent_rows, rows_on_manifold
 from pm_pin.chain.ik import ChainIK
+from pm_pin.chain.points import PointKernel, point_kernel
 from pm_pin.chain.replace import Replacement
 from pm_pin.chain.solve import (
     DEFAULT_TOL,
@@ -310,6 +313,12 @@ class ChainModel(ChainIK):
             self._point_frame_ids = [c.fa for c in closures] + [c.fb for c in closures]
             # the linear rows of k stacked 6-row frame Jacobians
             self._linear_rows = (np.arange(k)[:, None] * 6 + np.arange(3)).ravel()
+        # c and G from one view of the joint placements (None: the frames' path above)
+        self._points: PointKernel | None = (
+            None
+            if self._point_frames is None
+            else point_kernel(model, self.data, [c for c in closures if type(c) is PointClosure])
+        )
         self._row_slices = []
         start = 0
         for c in closures:
@@ -418,7 +427,10 @@ class ChainModel(ChainIK):
         """c(q); leaves the forward kinematics of q in ``data``."""
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q)
-        if self._point_frames is not None:  # only '3d' closures: p_a - p_b, stacked (hot loops)
+        points = self._points
+        if points is not None and points.data is d:  # only '3d' closures, the hot loops
+            return points.weights.dot(points.placements.take(points.index))
+        if self._point_frames is not None:  # only '3d' closures: p_a - p_b, stacked
             ufp, k = pin.updateFramePlacement, self.n_constraints
             p = np.concatenate([ufp(m, d, f).translation for f in self._point_frame_ids])
             return p[:k] - p[k:]
@@ -430,6 +442,9 @@ class ChainModel(ChainIK):
         """G at the configuration of the last :meth:`_res` call."""
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d)
+        points = self._points
+        if points is not None and points.data is d:
+            return points.jacobian(m)
         if self._point_frames is not None:  # J_a,lin - J_b,lin, stacked
             gfj, lwa = pin.getFrameJacobian, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             J = np.concatenate([gfj(m, d, f, lwa) for f in self._point_frame_ids])
