@@ -384,11 +384,13 @@ def test_leg_branch_labels(cm: PsusModel) -> None:
     assert other.leg_branches(other.q_home) == (1, -1, -1)
 
 
+@pytest.mark.parametrize("path", ["kernel view", "frames"])
 @pytest.mark.parametrize("geometry", ["paper", "both_roots"])
-def test_leg_branch_labels_follow_the_sign_of_l_dot_u(geometry: str) -> None:
+def test_leg_branch_labels_follow_the_sign_of_l_dot_u(geometry: str, path: str) -> None:
     # leg_branches(q) = -1 where l_i . u_i > 0, l_i = A_i - C_i (eq. 6), for any q: here
     # from the closed form's geometry, A_i = O1 + R a_i and C_i = B_i + s_i u_i, at random
-    # platform angles and slider travels that need not close the loops
+    # platform angles and slider travels that need not close the loops; A_i read through
+    # the chain kernel's view of the placements, or (another data) from the frames
     if geometry == "paper":
         p = PARAMS
     else:  # a short rod with both IK roots on the rails
@@ -396,6 +398,9 @@ def test_leg_branch_labels_follow_the_sign_of_l_dot_u(geometry: str) -> None:
             d=250, r=180, L=122, h1=250, h2=21, R=145, ik_branch=(1, -1, -1)
         )
     model, g = PsusModel.from_params(p), p.geometry
+    assert model._points is not None
+    if path == "frames":
+        model.data = model.model.createData()
     rng = np.random.default_rng(7)
     seen = set()
     for _ in range(200):

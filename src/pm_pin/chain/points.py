@@ -102,6 +102,12 @@ class PointKernel:
         return np.asarray(pin.getConstraintsJacobian(model, d, self.models, self.datas))
 
 
+def origin_index(joints: Sequence[int]) -> IntArray:
+    """Positions in :attr:`PointKernel.placements` of the origins p_j of ``joints``,
+    (3 len(joints),): x, y, z of each joint in turn."""
+    return np.array([_SE3_DOUBLES * j + 9 + r for j in joints for r in range(3)], dtype=np.intp)
+
+
 def _placements_view(model: pin.Model, data: pin.Data) -> FloatArray | None:
     """``data.oMi`` as one read-only (njoints * 12,) view of its memory, or None if the
     bindings do not hand out views of one contiguous block of column-major SE3s."""

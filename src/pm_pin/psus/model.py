@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike
 
 from pm_pin import validate
 from pm_pin.chain.model import DEFAULT_TOL, ChainModel, FloatArray, IntArray
+from pm_pin.chain.points import origin_index
 from pm_pin.chain.spec import ClosureSpec
 from pm_pin.errors import (
     ConvergenceError,
@@ -190,6 +191,8 @@ class PsusModel(ChainModel):
             (j, _joint_origin_frame(model, j), u.tolist(), float(B @ u))
             for j, B, u in zip(self._rod_joints, self._rail_B, self._rail_u, strict=True)
         ]
+        # A_i = the rod joints' origins: where they sit in the chain kernel's view of oMi
+        self._rail_origins = origin_index(self._rod_joints)
         self._branch_cache: tuple[bytes, tuple[int, ...]] | None = None
         self._rail_lo = self.lower[self.idx_actuated] + offset - 1e-12
         self._rail_hi = self.upper[self.idx_actuated] + offset + 1e-12
@@ -345,9 +348,18 @@ class PsusModel(ChainModel):
         """leg_branches(q) from the kinematics of q already in ``data`` (after a solve)."""
         m, d, ufp = self.model, self.data, pin.updateFramePlacement
         s = q.take(self.idx_actuated).tolist()
+        points = self._points
+        if points is not None and points.data is d:  # every A_i in one read of the view
+            A = points.placements.take(self._rail_origins).tolist()
+        else:
+            A = [
+                a
+                for j, f, _, _ in self._rails
+                for a in (d.oMi[j] if f < 0 else ufp(m, d, f)).translation.tolist()
+            ]
         out = []
-        for k, (j, f, u, Bu) in enumerate(self._rails):
-            x, y, z = (d.oMi[j] if f < 0 else ufp(m, d, f)).translation.tolist()
+        for k, (_, _, u, Bu) in enumerate(self._rails):
+            x, y, z = A[3 * k : 3 * k + 3]
             out.append(-1 if x * u[0] + y * u[1] + z * u[2] - Bu - s[k] > 0.0 else 1)
         branches = tuple(out)
         self._branch_cache = (q.tobytes(), branches)
