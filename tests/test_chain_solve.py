@@ -390,7 +390,7 @@ def test_the_point_kernel_agrees_with_each_closures_frames(name: str, rng) -> No
     """The one-view residual and the stacked contact Jacobian against the frames' own,
     off the manifold (where a wrong index, weight or sign shows) and on it."""
     cm = _point_chain(name)
-    assert cm._points is not None  # the hot loops take the kernel
+    assert cm._points is not None and cm._points.index is None  # the hot loops' kernel
     qs = [cm.q_home] + [
         pin.integrate(cm.model, cm.q_home, rng.uniform(-0.5, 0.5, cm.nv)) for _ in range(5)
     ]
@@ -399,6 +399,20 @@ def test_the_point_kernel_agrees_with_each_closures_frames(name: str, rng) -> No
         c0, G0 = _closure_wise(cm, q)
         assert np.max(np.abs(c - c0)) <= 1e-15 * (1.0 + np.max(np.abs(c0)))
         assert np.max(np.abs(G - G0)) <= 1e-15 * (1.0 + np.max(np.abs(G0)))
+
+
+def test_the_point_kernel_of_a_larger_chain_takes_its_numbers_first(rng, monkeypatch) -> None:
+    """Past the size where one product over every placement number pays, the kernel
+    takes the 24 numbers of each closure first: the same c."""
+    from pm_pin.chain import points
+
+    monkeypatch.setattr(points, "_FULL_WEIGHTS", 0)
+    cm = _point_chain("stewart")
+    assert cm._points is not None and cm._points.index is not None
+    for _ in range(3):
+        q = pin.integrate(cm.model, cm.q_home, rng.uniform(-0.5, 0.5, cm.nv))
+        c0 = _closure_wise(cm, q)[0]
+        assert np.max(np.abs(cm.residual(q) - c0)) <= 1e-15 * (1.0 + np.max(np.abs(c0)))
 
 
 def test_the_point_kernel_is_left_when_the_data_is_replaced(rng) -> None:

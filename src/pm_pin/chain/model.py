@@ -429,6 +429,8 @@ class ChainModel(ChainIK):
         pin.forwardKinematics(m, d, q)
         points = self._points
         if points is not None and points.data is d:  # only '3d' closures, the hot loops
+            if points.index is None:
+                return points.weights.dot(points.placements)
             return points.weights.dot(points.placements.take(points.index))
         if self._point_frames is not None:  # only '3d' closures: p_a - p_b, stacked
             ufp, k = pin.updateFramePlacement, self.n_constraints

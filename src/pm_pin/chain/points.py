@@ -8,8 +8,9 @@ a new array, that is ~15 us of Python and bindings for three closures. Here:
   block of ``data`` (a ``std::vector`` of SE3: 9 doubles of rotation, column
   major, then 3 of translation). A read-only numpy view of that block is made
   once; p_f = R_j t_f + p_j is linear in the 12 numbers of joint j, so
-  c = p_a - p_b for every closure is one ``take`` of those numbers and one
-  product with a constant matrix (``weights``: +-t_f and +-1).
+  c = p_a - p_b for every closure is one product of those numbers with a
+  constant matrix (``weights``: +-t_f and +-1; on a larger chain, after one
+  ``take`` of the 24 numbers per closure).
 - G: legacy ``RigidConstraintModel`` point contacts in ``LOCAL_WORLD_ALIGNED``
   have Jacobian J_a,lin - J_b,lin, stacked by ``pin.getConstraintsJacobian``
   in one call (after one ``calc`` per closure).
@@ -36,6 +37,9 @@ IntArray = NDArray[np.intp]
 
 _SE3_DOUBLES = 12  # an SE3 in the vector: rotation (3x3, column major), then translation
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Largest weights matrix over every placement number (3 k x 12 njoints) used as is; a
+#: larger chain takes its 24 k numbers first (a product with mostly zeros would cost more).
+_FULL_WEIGHTS = 4096
 
 
 class PointKernel:
@@ -44,8 +48,10 @@ class PointKernel:
     Attributes:
         data: The ``pin.Data`` the view reads (the kernel is valid for it only).
         placements: Read-only view of every joint placement, (njoints * 12,).
-        index: Positions in ``placements`` of the numbers c is made of, (24 k,).
-        weights: c = weights @ placements[index], (3 k, 24 k) [m] and [-].
+        index: Positions in ``placements`` of the numbers c is made of, (24 k,), or
+            None: ``weights`` then spans every placement number.
+        weights: c = weights @ placements[index], (3 k, 24 k), or c = weights @
+            placements, (3 k, 12 njoints) [m] and [-].
         models, datas: The ``LOCAL_WORLD_ALIGNED`` point contacts, one per closure.
     """
 
@@ -72,8 +78,15 @@ class PointKernel:
                     weights[row, cols] = (sign * t[0], sign * t[1], sign * t[2], sign)
         self.data = data
         self.placements = placements
-        self.index: IntArray = index.ravel()
-        self.weights: FloatArray = weights
+        full = np.zeros((3 * k, placements.size))
+        for row in range(3 * k):  # the same weights on every placement number
+            np.add.at(full[row], index[row], weights[row, 8 * row : 8 * row + 8])
+        if full.size <= _FULL_WEIGHTS:  # one product, no take: faster for small chains
+            self.index: IntArray | None = None
+            self.weights: FloatArray = full
+        else:
+            self.index = index.ravel()
+            self.weights = weights
         rigid = [
             pin.RigidConstraintModel(
                 pin.ContactType.CONTACT_3D,
@@ -92,6 +105,8 @@ class PointKernel:
 
     def residual(self) -> FloatArray:
         """c (3 k,) [m] at the placements in ``data`` (after ``pin.forwardKinematics``)."""
+        if self.index is None:
+            return np.asarray(self.weights.dot(self.placements))
         return np.asarray(self.weights.dot(self.placements.take(self.index)))
 
     def jacobian(self, model: pin.Model) -> FloatArray:

@@ -216,7 +216,10 @@ class ChainSolvers:
                 itself is left in ``last_iterate``, its kinematics in ``data``).
         """
         q = q0.copy() if type(q0) is np.ndarray and q0.dtype == np.float64 else np.array(q0, float)
-        idx = None if free is None else np.asarray(free, dtype=np.intp)
+        if free is None or (type(free) is np.ndarray and free.dtype == np.intp):
+            idx = free  # None, or the solvers' own index arrays: as np.asarray would give
+        else:
+            idx = np.asarray(free, dtype=np.intp)
         rows = self._solver_rows
         rank_only = rows is not None and len(rows) == 0  # rows unknown yet: rank steps
         if rank_only:
