@@ -47,7 +47,9 @@ class PointKernel:
 
     Attributes:
         data: The ``pin.Data`` the view reads (the kernel is valid for it only).
-        placements: Read-only view of every joint placement, (njoints * 12,).
+        placements: Read-only view of every joint placement, (njoints * 12,); it
+            does not own ``data``'s memory: valid while the kernel (which holds
+            ``data``) lives.
         index: Positions in ``placements`` of the numbers c is made of, (24 k,), or
             None: ``weights`` then spans every placement number.
         weights: c = weights @ placements[index], (3 k, 24 k), or c = weights @
