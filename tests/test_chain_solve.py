@@ -354,3 +354,50 @@ def test_simulation_drift_without_live_views_of_the_constraint_data() -> None:
     assert copies._drift_views is None
     assert res.max_drift > 1e-9
     assert res_copies.closure_drift == pytest.approx(res.closure_drift, rel=1e-9, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", ["stewart (3d, balls)", "5bar_linkage_iso3d"])
+def test_simulation_fast_loop_is_the_general_loop_bit_for_bit(name: str) -> None:
+    """Point closures whose errors lie at one stride in memory take the branch-free step
+    loop (one copy of every error a step); it must give exactly what the general loop
+    gives, which reads each error through its own view."""
+    from pm_pin.chain import ChainDynamics
+
+    if name in CHAINS:
+        cm = _chain(name)
+    else:
+        cm = ChainModel.from_files(
+            EPR / name / "robot.urdf", EPR / name / "robot.yaml", meshes=False
+        )
+    push = np.random.default_rng(3).normal(size=len(cm.idx_actuated))
+    fast = ChainDynamics(cm)
+    res = fast.simulate(cm.q_home, 0.05, lambda t, q, v: push + t, dt=1e-3)
+    assert fast._error_block is not None  # this Pinocchio lays them out evenly
+    # the block reads the live data: every row is its closure's translation error
+    for row, cd in zip(fast._error_block, fast._cdata_list, strict=True):
+        assert np.array_equal(row, cd.c1Mc2.translation)
+    general = ChainDynamics(cm)
+    general._strided_errors = lambda views: None  # type: ignore[method-assign]
+    ref = general.simulate(cm.q_home, 0.05, lambda t, q, v: push + t, dt=1e-3)
+    assert general._error_block is None and general._drift_views is not None
+    assert res.max_drift > 1e-12
+    for got, want in zip(
+        (res.t, res.q, res.v, res.effort, res.closure_drift),
+        (ref.t, ref.q, ref.v, ref.effort, ref.closure_drift),
+        strict=True,
+    ):
+        assert np.array_equal(got, want)
+
+
+def test_strided_errors_refuse_uneven_or_overlapping_views() -> None:
+    from pm_pin.chain import ChainDynamics
+
+    buf = np.arange(30.0)
+    even = [buf[0:3], buf[10:13], buf[20:23]]
+    block = ChainDynamics._strided_errors(even)
+    assert block is not None and np.array_equal(block, np.array(even))
+    assert ChainDynamics._strided_errors([buf[0:3], buf[10:13], buf[21:24]]) is None
+    assert ChainDynamics._strided_errors([buf[0:3], buf[2:5]]) is None  # rows overlap
+    assert ChainDynamics._strided_errors([buf[0:6:2], buf[10:16:2]]) is None  # not contiguous
+    assert ChainDynamics._strided_errors(None) is None
+    assert ChainDynamics._strided_errors([]) is None

@@ -23,6 +23,7 @@ efforts given as a function of time and state, and reports the closure drift.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike
 
 from pm_pin.chain.model import RANK_RTOL, ChainModel, FloatArray
@@ -113,6 +115,7 @@ class ChainDynamics:
         self._cdatas: pin.StdVec_RigidConstraintData | None = None
         self._gains: tuple[float, float] | None = None
         self._drift_views: list[FloatArray] | None = None
+        self._error_block: FloatArray | None = None
 
     # ---------------------------------------------------------- inverse dynamics
     def efforts(self, q: FloatArray, v: FloatArray, a: FloatArray, V: FloatArray) -> FloatArray:
@@ -203,6 +206,7 @@ class ChainDynamics:
         self._cdata_list = list(self._cdatas)
         pin.initConstraintDynamics(self.model, self.data, cms, self._cdatas)
         self._drift_views = self._live_translations()
+        self._error_block = self._strided_errors(self._drift_views)
         self._gains = (kp, kd)
         self._prox = pin.ProximalSettings(*PROXIMAL)
 
@@ -270,6 +274,27 @@ class ChainDynamics:
             views.append(view)
         return views
 
+    @staticmethod
+    def _strided_errors(views: list[FloatArray] | None) -> FloatArray | None:
+        """The live translations of :meth:`_live_translations` as ONE read-only (n, 3)
+        view [m], where they lie at one stride in memory (the constraint data are the
+        elements of one std::vector): the step loop copies all of them with one
+        assignment (0.3 us a step, against 0.6 us for reading them as floats). None
+        otherwise: no views, or addresses not evenly spaced."""
+        if not views:
+            return None
+        addr = [int(v.__array_interface__["data"][0]) for v in views]
+        if any(v.strides != (8,) or v.dtype != np.float64 for v in views):
+            return None
+        stride = addr[1] - addr[0] if len(addr) > 1 else 24
+        # rows must not overlap, and every view must be where the stride puts it
+        if abs(stride) < 24 or any(b - a != stride for a, b in itertools.pairwise(addr)):
+            return None
+        block: FloatArray = as_strided(
+            views[0], shape=(len(views), 3), strides=(stride, 8), writeable=False
+        )
+        return block
+
     def _drift_in_data(self, q: FloatArray) -> float:
         """:meth:`_drift_of` at q, the configuration of the last ``constraintDynamics`` call.
 
@@ -288,6 +313,52 @@ class ChainDynamics:
                 return self._drift_of(self.cm._res(q))
             views = [cd.c1Mc2.translation for cd in self._cdata_list]
         return math.sqrt(_largest_square(views))
+
+    def _steps_general(
+        self,
+        steps: int,
+        effort: Callable[[float, FloatArray, FloatArray], ArrayLike],
+        q: FloatArray,
+        v: FloatArray,
+        ts: FloatArray,
+        T: FloatArray,
+        Q: FloatArray,
+        Vs: FloatArray,
+        drift: FloatArray,
+        idx_a: Any,
+        dts: FloatArray,
+    ) -> None:
+        """The step loop of :meth:`simulate` for any chain: fills rows 1.. of Q and Vs
+        [rad or m, per s], the efforts in rows 0..steps-1 of T, ``drift[:steps]`` [m]."""
+        cm, model, data = self.cm, self.model, self.data
+        integrate, cdyn = pin.integrate, pin.constraintDynamics
+        cmodels, cdatas, prox = cm.constraint_models, self._cdatas, self._prox
+        euclidean, dt = cm.euclidean, float(dts[0])
+        drift_in_data, views = self._drift_in_data, self._drift_views
+        ts_list = ts.tolist()
+        # the rows as views made once (indexing an array makes a view each time)
+        T_rows, Q_rows, V_rows = list(T), list(Q), list(Vs)
+        mul, add = np.multiply, np.add
+        for k in range(steps):
+            f = effort(ts_list[k], q, v)
+            tau = T_rows[k]
+            tau[idx_a] = f  # also checks its shape
+            a = cdyn(model, data, q, v, tau, cmodels, cdatas, prox)
+            # constraintDynamics left the kinematics of q in data: its closure error
+            if views is None:
+                drift[k] = drift_in_data(q)
+            else:  # as _drift_in_data, squared (the roots taken after the run)
+                drift[k] = _largest_square(views)
+            # in place in the result rows: no temporaries
+            vn, qn = V_rows[k + 1], Q_rows[k + 1]
+            add(mul(a, dts, vn), v, vn)
+            if euclidean:
+                add(mul(vn, dts, qn), q, qn)
+            else:
+                qn[:] = integrate(model, q, dt * vn)
+            q, v = qn, vn
+        if views is not None:
+            np.sqrt(drift[:steps], out=drift[:steps])
 
     def simulate(
         self,
@@ -336,43 +407,40 @@ class ChainDynamics:
         F = np.zeros((steps + 1, len(self.idx_actuated)))
         drift = np.zeros(steps + 1)
         Q[0], Vs[0] = q, v
-        integrate, cdyn, data = pin.integrate, pin.constraintDynamics, self.data
+        cdyn, data = pin.constraintDynamics, self.data
         cmodels, cdatas, prox = cm.constraint_models, self._cdatas, self._prox
         idx_a: Any = self.idx_actuated
         if len(idx_a) and np.array_equal(idx_a, np.arange(idx_a[0], idx_a[0] + len(idx_a))):
             idx_a = slice(int(idx_a[0]), int(idx_a[0]) + len(idx_a))  # a slice: cheaper
-        euclidean = cm.euclidean
         # the efforts of step k in row k of T (its actuated columns are F): one
         # assignment a step, and the row is the model's tau
         T = np.zeros((steps + 1, self.nv))
-        drift_in_data, views = self._drift_in_data, self._drift_views
-        ts_list = ts.tolist()
-        # the rows as views made once (indexing an array makes a view each time)
-        T_rows, Q_rows, V_rows = list(T), list(Q), list(Vs)
         # dt as an array: numpy multiplies by an array faster than by a Python float
         # (same products); ufuncs with a positional out
         dts, mul, add = np.full(self.nv, dt), np.multiply, np.add
+        block = self._error_block
         try:
-            for k in range(steps):
-                f = effort(ts_list[k], q, v)
-                tau = T_rows[k]
-                tau[idx_a] = f  # also checks its shape
-                a = cdyn(model, data, q, v, tau, cmodels, cdatas, prox)
-                # constraintDynamics left the kinematics of q in data: its closure error
-                if views is None:
-                    drift[k] = drift_in_data(q)
-                else:  # as _drift_in_data, squared (the roots taken after the run)
-                    drift[k] = _largest_square(views)
-                # in place in the result rows: no temporaries
-                vn, qn = V_rows[k + 1], Q_rows[k + 1]
-                add(mul(a, dts, vn), v, vn)
-                if euclidean:
+            if block is not None and cm.euclidean:
+                # the common case in one loop without branches: the closure errors
+                # copied a step (their norms taken after the run), the rows of the
+                # results walked by zip (no index, no list of row views built first)
+                E = np.empty((steps, *block.shape))
+                rows = zip(ts[:steps].tolist(), T[:steps], E, Q[1:], Vs[1:], strict=True)
+                for t, tau, err, qn, vn in rows:
+                    tau[idx_a] = effort(t, q, v)  # also checks its shape
+                    a = cdyn(model, data, q, v, tau, cmodels, cdatas, prox)
+                    # constraintDynamics left the closure errors at q in its data
+                    err[...] = block
+                    # in place in the result rows: no temporaries
+                    add(mul(a, dts, vn), v, vn)
                     add(mul(vn, dts, qn), q, qn)
-                else:
-                    qn[:] = integrate(model, q, dt * vn)
-                q, v = qn, vn
-            if views is not None:
-                np.sqrt(drift[:steps], out=drift[:steps])
+                    q, v = qn, vn
+                # as _drift_in_data: the largest |error|^2 over the closures, then the root
+                ex, ey, ez = E[:, :, 0], E[:, :, 1], E[:, :, 2]
+                np.sqrt(np.max(ex * ex + ey * ey + ez * ez, axis=1), out=drift[:steps])
+            else:
+                self._steps_general(steps, effort, q, v, ts, T, Q, Vs, drift, idx_a, dts)
+                q = Q[steps]
             drift[steps] = self._drift_of(cm.residual(q))
         finally:
             model.armature = saved
