@@ -249,3 +249,32 @@ def test_single_motion_at_a_type2_singularity_is_refused_as_in_a_batch() -> None
     # a degree away both answer, and agree
     R = pose(lo + np.radians(1.0))
     assert np.allclose(dyn.inverse_dynamics(R), dyn.inverse_dynamics(R[None])[0], rtol=1e-9)
+
+
+def test_simulation_start_by_the_scalar_kernel_is_the_batch_configuration() -> None:
+    """The simulation starts from the scalar kernel's q at R0 (the batch path's
+    motion_state where that refuses): the same configuration, and the same refusals."""
+    mech = pm_pin.Mechanism()
+    dyn = mech.dynamics()
+    rng = np.random.default_rng(11)
+    n = 0
+    for _ in range(60):
+        R = tilt_torsion(rng.uniform(0, 2 * np.pi), rng.uniform(0, 0.5), rng.uniform(-0.4, 0.4))
+        try:
+            want = dyn.motion_state(R).q[0]
+        except pm_pin.errors.PmPinError:
+            with pytest.raises(pm_pin.errors.PmPinError):
+                dyn._rest_configuration(R)
+            continue
+        Rl = R.tolist()
+        assert dyn._state_one(Rl, [0.0] * 3, [0.0] * 3) is not None  # the scalar path ran
+        np.testing.assert_allclose(dyn._rest_configuration(R), want, rtol=0, atol=1e-12)
+        n += 1
+    assert n > 40
+    # not a rotation, or a batch: refused by the batch path's words
+    with pytest.raises(ValueError, match="rotation"):
+        dyn._rest_configuration(2.0 * np.eye(3))
+    # R0 reaches the start: a tilted start holds its own pose, not home's
+    R0 = rotation_xyz(0.05, 0.0, 0.1)
+    res = dyn.simulate(1e-3, dt=5e-4, slider_force=lambda t, q, v: np.zeros(3), R0=R0)
+    np.testing.assert_allclose(res.q[0], dyn.motion_state(R0).q[0], rtol=0, atol=1e-12)

@@ -483,6 +483,19 @@ class Dynamics(ChainDynamics):
         )  # type: ignore[arg-type]
         return q, v, a, V, sdot, Jcols, ufac
 
+    def _rest_configuration(self, R: ArrayLike) -> FloatArray:
+        """q (nq,) of the mechanism at orientation R: by the scalar kernel where it
+        answers (some 30 us, against 1 ms for one sample of the batch: half a
+        microsecond a step of a 2000-step simulation), else by :meth:`motion_state`
+        (which refuses with the full message)."""
+        if type(R) is np.ndarray and R.shape == (3, 3) and R.dtype is _F64:
+            Rl = R.tolist()
+            if validate.rows_are_rotation(Rl):
+                st = self._state_one(Rl, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+                if st is not None:
+                    return np.array(st[0])
+        return self.motion_state(R).q[0]
+
     def _joint_of_index(self, idx_v: int) -> int:
         for j in range(1, self.model.njoints):
             if self.model.joints[j].idx_v == idx_v:
@@ -684,8 +697,8 @@ class Dynamics(ChainDynamics):
         See :meth:`pm_pin.chain.dynamics.ChainDynamics.simulate` for the
         integrator, the Baumgarte defaults and ``armature``.
         """
-        st = self.motion_state(np.eye(3) if R0 is None else R0)
-        res = super().simulate(st.q[0], duration, slider_force, dt, armature=armature, kp=kp, kd=kd)
+        q0 = self._rest_configuration(np.eye(3) if R0 is None else R0)
+        res = super().simulate(q0, duration, slider_force, dt, armature=armature, kp=kp, kd=kd)
         return MechanismSimulation(
             res.t,
             res.q,
