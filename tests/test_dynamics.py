@@ -218,6 +218,8 @@ def test_single_motions_take_the_scalar_path_and_agree_with_the_batch() -> None:
         assert dyn._inverse_dynamics_one(R, w, wd, fr) is not None  # the scalar path ran
         single = dyn.inverse_dynamics(R, w, wd, fr)
         assert np.allclose(single, batch, rtol=1e-9, atol=1e-9)
+        # the same sums in another order: to rounding of the largest force
+        assert np.max(np.abs(single - batch)) <= 1e-12 * np.max(np.abs(batch))
         n += 1
     assert n > 150
 

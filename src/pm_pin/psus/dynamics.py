@@ -41,6 +41,8 @@ FloatArray = NDArray[np.float64]
 # factored form (n of u1, n of u2, g = r + ell): see Dynamics._ujoint_rows
 _Cols = tuple[tuple[Any, Any, Any], ...]
 _UFactors = list[tuple[Any, Any, Any, Any, Any, Any, Any, Any, Any]]
+# E^-1 (omega to the angles' rates), its entries 00, 01, 02, 11, 12, 21, 22 (10, 20 are 0)
+_EulerInv = tuple[Any, Any, Any, Any, Any, Any, Any]
 
 
 @dataclass(frozen=True)
@@ -263,18 +265,20 @@ class Dynamics(ChainDynamics):
         list[Any],
         list[Any],
         list[Any],
-        dict[int, list[Any]],
+        _EulerInv,
         list[Any],
         list[Any],
         _Cols,
         _UFactors,
     ]:
-        """q, v, a (nv entries), V's platform rows, sdot and sddot (3 entries).
+        """q, v, a (nv entries), E^-1, sdot and sddot (3 entries).
 
-        V, the velocity map (nv rows of 3 entries), comes as its platform rows (a dict
-        by coordinate); its slider rows are the identity and its U-joint rows are
-        given in factored form (see :meth:`_ujoint_rows`), with the columns
-        W_k = J^-1 e_k [rad/m] of the platform's turn per slider rate.
+        V, the velocity map (nv rows of 3 entries), comes in factored form: its
+        platform rows are E^-1 W_k (see :meth:`_full_map`), with E^-1 [1] the map from
+        omega to the angles' rates (its entries 00, 01, 02, 11, 12, 21, 22; the others
+        are 0) and W_k = J^-1 e_k [rad/m] the platform's turn per rate of slider k; its
+        slider rows are the identity and its U-joint rows are given by factors (see
+        :meth:`_ujoint_rows`).
         """
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = R9
         w0, w1, w2 = w
@@ -330,14 +334,9 @@ class Dynamics(ChainDynamics):
         v: list[Any] = [0.0] * nv
         a: list[Any] = [0.0] * nv
         p0, p1, p2 = self._sf_idx[1]
-        V: dict[int, list[Any]] = {p0: [0.0, 0.0, 0.0], p1: [0.0, 0.0, 0.0], p2: [0.0, 0.0, 0.0]}
         q[p0], q[p1], q[p2] = al, be, ga
         v[p0], v[p1], v[p2] = thd0, thd1, thd2
         a[p0], a[p1], a[p2] = thdd0, thdd1, thdd2
-        for k, (Wx, Wy, Wz) in enumerate(Jcols):  # the platform rows of V: E^-1 J^-1 e_k
-            V[p0][k] = i00 * Wx + i01 * Wy + i02 * Wz
-            V[p1][k] = i11 * Wy + i12 * Wz
-            V[p2][k] = i21 * Wy + i22 * Wz
         sdot: list[Any] = [0.0, 0.0, 0.0]
         sddot: list[Any] = [0.0, 0.0, 0.0]
         ufac: _UFactors = []
@@ -411,15 +410,20 @@ class Dynamics(ChainDynamics):
             ufac.append(
                 (n1x, n1y, n1z, m00 * icu2, m01 * icu2, m02 * icu2, rx + ex, ry + ey, rz + ez)
             )
-        return q, v, a, V, sdot, sddot, Jcols, ufac
+        Einv = (i00, i01, i02, i11, i12, i21, i22)
+        return q, v, a, Einv, sdot, sddot, Jcols, ufac
 
-    def _full_map(self, Vp: dict[int, list[Any]], Jcols: _Cols, ufac: _UFactors) -> list[list[Any]]:
+    def _full_map(self, Einv: _EulerInv, Jcols: _Cols, ufac: _UFactors) -> list[list[Any]]:
         """The velocity map V (nv rows of 3 entries) from the kernel's parts."""
         V: list[list[Any]] = [[0.0, 0.0, 0.0] for _ in range(self.nv)]
         for i, j in enumerate(self._sf_idx[0]):
             V[j][i] = 1.0
-        for j, row in Vp.items():
-            V[j] = row
+        i00, i01, i02, i11, i12, i21, i22 = Einv
+        p0, p1, p2 = self._sf_idx[1]
+        for k, (Wx, Wy, Wz) in enumerate(Jcols):  # the platform rows of V: E^-1 J^-1 e_k
+            V[p0][k] = i00 * Wx + i01 * Wy + i02 * Wz
+            V[p1][k] = i11 * Wy + i12 * Wz
+            V[p2][k] = i21 * Wy + i22 * Wz
         self._ujoint_rows(V, Jcols, ufac)
         return V
 
@@ -442,15 +446,15 @@ class Dynamics(ChainDynamics):
             list[float],
             list[float],
             list[float],
-            dict[int, list[float]],
+            _EulerInv,
             list[float],
             _Cols,
             _UFactors,
         ]
         | None
     ):
-        """q, v, a (nv,), V (nv rows of 3, the U-joint rows factored: see
-        :meth:`_motion_stage`), sdot, W_k and the factors of ONE motion, in plain floats.
+        """q, v, a (nv,), E^-1, sdot, W_k and the U-joint factors of ONE motion (V in
+        factored form: see :meth:`_motion_stage`), in plain floats.
 
         The motion kernel on floats (about 20 us instead of 700 us of numpy calls
         on (1, 3) arrays). Returns None where the batch code must decide instead
@@ -478,10 +482,10 @@ class Dynamics(ChainDynamics):
             return None
         if math.hypot(R9[0], R9[1]) < 1e-9:
             return None  # gimbal lock of the X-Y-Z angles
-        q, v, a, V, sdot, _, Jcols, ufac = self._motion_stage(
+        q, v, a, Einv, sdot, _, Jcols, ufac = self._motion_stage(
             _FLOATS, R9, tuple(w), tuple(wd), legs
         )  # type: ignore[arg-type]
-        return q, v, a, V, sdot, Jcols, ufac
+        return q, v, a, Einv, sdot, Jcols, ufac
 
     def _rest_configuration(self, R: ArrayLike) -> FloatArray:
         """q (nq,) of the mechanism at orientation R: by the scalar kernel where it
@@ -564,10 +568,10 @@ class Dynamics(ChainDynamics):
                 "uses (far outside this mechanism's reach)",
             )
         with np.errstate(all="ignore"):
-            qe, ve, ae, Vp, sd_e, sdd_e, Jcols, ufac = self._motion_stage(
+            qe, ve, ae, Einv, sd_e, sdd_e, Jcols, ufac = self._motion_stage(
                 _ARRAYS, R9, (w[:, 0], w[:, 1], w[:, 2]), (wd[:, 0], wd[:, 1], wd[:, 2]), legs
             )
-            Ve = self._full_map(Vp, Jcols, ufac)
+            Ve = self._full_map(Einv, Jcols, ufac)
         q = np.stack(qe, axis=1)
         v = np.stack(ve, axis=1)
         a = np.stack(ae, axis=1)
@@ -622,16 +626,19 @@ class Dynamics(ChainDynamics):
         st = self._state_one(Rl, w, wd)
         if st is None:
             return None
-        q, v, a, V, sdot, Jcols, ufac = st
+        q, v, a, Einv, sdot, Jcols, ufac = st
         self._sf_qva[:] = q + v + a  # the model's inputs, in place
         qb, vb, ab = self._sf_qva_rows
         tau = pin.rnea(self.model, self.data, qb, vb, ab).tolist()
-        # f = V^T tau. The slider rows are e_k; the platform rows as given; the U-joint
-        # rows of leg i (see _ujoint_rows) add, with N = t1 n1 + t2 n2 (t: their forces),
-        # (N x g) . W_k to every f_k and N . u to f_i: so f_k gets W_k . P with
-        # P = sum_i N_i x g_i, and f_i gets N_i . u_i
+        # f = V^T tau. The slider rows are e_k. The platform rows E^-1 W_k add
+        # (E^-1 W_k) . tau_p = W_k . (E^-T tau_p) to f_k. The U-joint rows of leg i (see
+        # _ujoint_rows) add, with N = t1 n1 + t2 n2 (t: their forces), (N x g) . W_k to
+        # every f_k and N . u to f_i. So f_k = tau_k + W_k . (E^-T tau_p + P) + N_k . u_k
+        # with P = sum_i N_i x g_i (and V's platform rows are never formed).
         (s0, s1, s2), (p0, p1, p2), _, _ = self._sf_idx
-        Px = Py = Pz = 0.0
+        i00, i01, i02, i11, i12, i21, i22 = Einv
+        tp0, tp1, tp2 = tau[p0], tau[p1], tau[p2]
+        Px, Py, Pz = i00 * tp0, i01 * tp0 + i11 * tp1 + i21 * tp2, i02 * tp0 + i12 * tp1 + i22 * tp2
         cu = []
         for (n1x, n1y, n1z, n2x, n2y, n2z, gx, gy, gz), (ux, uy, uz, j1, j2) in zip(
             ufac, self._sf_proj, strict=True
@@ -642,22 +649,11 @@ class Dynamics(ChainDynamics):
             Py += Nz * gx - Nx * gz
             Pz += Nx * gy - Ny * gx
             cu.append(Nx * ux + Ny * uy + Nz * uz)
-        tp0, tp1, tp2 = tau[p0], tau[p1], tau[p2]
-        (va0, va1, va2), (vb0, vb1, vb2), (vc0, vc1, vc2) = V[p0], V[p1], V[p2]
         (W0x, W0y, W0z), (W1x, W1y, W1z), (W2x, W2y, W2z) = Jcols
         f = [
-            tau[s0]
-            + (va0 * tp0 + vb0 * tp1 + vc0 * tp2)
-            + (W0x * Px + W0y * Py + W0z * Pz)
-            + cu[0],
-            tau[s1]
-            + (va1 * tp0 + vb1 * tp1 + vc1 * tp2)
-            + (W1x * Px + W1y * Py + W1z * Pz)
-            + cu[1],
-            tau[s2]
-            + (va2 * tp0 + vb2 * tp1 + vc2 * tp2)
-            + (W2x * Px + W2y * Py + W2z * Pz)
-            + cu[2],
+            tau[s0] + (W0x * Px + W0y * Py + W0z * Pz) + cu[0],
+            tau[s1] + (W1x * Px + W1y * Py + W1z * Pz) + cu[1],
+            tau[s2] + (W2x * Px + W2y * Py + W2z * Pz) + cu[2],
         ]
         if friction is not None:
             for k in range(3):
