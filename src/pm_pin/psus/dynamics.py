@@ -17,7 +17,7 @@ own constrained forward dynamics.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -239,6 +239,7 @@ class Dynamics(ChainDynamics):
             self._prepare_scalar()
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = R9
         Ox, Oy, Oz = self._sf_O
+        sqrt, relu = xp.sqrt, xp.relu  # looked up once, not per leg
         legs = []
         for L, (ax, ay, az), (Bx, By, Bz), (ux, uy, uz), branch in self._sf_legs0:
             rx = r00 * ax + r01 * ay + r02 * az
@@ -247,7 +248,7 @@ class Dynamics(ChainDynamics):
             px, py, pz = Ox + rx - Bx, Oy + ry - By, Oz + rz - Bz  # A_i - B_i
             t = px * ux + py * uy + pz * uz
             disc = t * t - (px * px + py * py + pz * pz) + L * L
-            s = t + branch * xp.sqrt(xp.relu(disc))
+            s = t + branch * sqrt(relu(disc))
             ex, ey, ez = s * ux - px, s * uy - py, s * uz - pz
             lu = ex * ux + ey * uy + ez * uz
             kx, ky, kz = ry * ez - rz * ey, rz * ex - rx * ez, rx * ey - ry * ex
@@ -258,8 +259,8 @@ class Dynamics(ChainDynamics):
         self,
         xp: Any,
         R9: tuple[Any, ...],
-        w: tuple[Any, Any, Any],
-        wd: tuple[Any, Any, Any],
+        w: Sequence[Any],
+        wd: Sequence[Any],
         legs: list[tuple[Any, ...]],
     ) -> tuple[
         list[Any],
@@ -283,6 +284,8 @@ class Dynamics(ChainDynamics):
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = R9
         w0, w1, w2 = w
         wd0, wd1, wd2 = wd
+        # looked up once: a lookup on xp per call was ~1.5 % of one scalar motion
+        asin, atan2, cos, sin, clip1 = xp.asin, xp.atan2, xp.cos, xp.sin, xp.clip1
         (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = (
             legs[0][7:10],
             legs[1][7:10],
@@ -301,10 +304,10 @@ class Dynamics(ChainDynamics):
             (c20 * inv_det * lu2, c21 * inv_det * lu2, c22 * inv_det * lu2),
         )
         # platform angles (R = Rx Ry Rz) and omega = E th', E = [e_x, Rx e_y, Rx Ry e_z]
-        al = xp.atan2(-r12, r22)
-        be = xp.asin(xp.clip1(r02))
-        ga = xp.atan2(-r01, r00)
-        ca, sa, cb, sb = xp.cos(al), xp.sin(al), xp.cos(be), xp.sin(be)
+        al = atan2(-r12, r22)
+        be = asin(clip1(r02))
+        ga = atan2(-r01, r00)
+        ca, sa, cb, sb = cos(al), sin(al), cos(be), sin(be)
         e3x, e3y, e3z = sb, -sa * cb, ca * cb
         # E^-1 rows: (e2 x e3, e3 x e1, e1 x e2) / det E with e1 = x, e2 = (0, ca, sa);
         # det E = cos(beta)
@@ -384,15 +387,15 @@ class Dynamics(ChainDynamics):
             ddd0 = m00 * xx + m01 * xy + m02 * xz
             ddd1 = m10 * xx + m11 * xy + m12 * xz
             ddd2 = m20 * xx + m21 * xy + m22 * xz
-            u2 = xp.asin(xp.clip1(d0))
-            cu2 = xp.cos(u2)
+            u2 = asin(clip1(d0))
+            cu2 = cos(u2)
             icu2 = 1.0 / cu2
             u2d = dd0 * icu2
-            u2dd = (ddd0 + xp.sin(u2) * u2d * u2d) * icu2
+            u2dd = (ddd0 + sin(u2) * u2d * u2d) * icu2
             rho2 = y * y + z * z
             irho2 = 1.0 / rho2
             num = z * yd - y * zd
-            u1 = xp.atan2(-y, z)
+            u1 = atan2(-y, z)
             u1d = -num * irho2
             u1dd = (y * ddd2 - z * ddd1) * irho2 + num * 2.0 * (y * yd + z * zd) * irho2 * irho2
             q[ju1], v[ju1], a[ju1] = u1, u1d, u1dd
@@ -482,9 +485,7 @@ class Dynamics(ChainDynamics):
             return None
         if math.hypot(R9[0], R9[1]) < 1e-9:
             return None  # gimbal lock of the X-Y-Z angles
-        q, v, a, Einv, sdot, _, Jcols, ufac = self._motion_stage(
-            _FLOATS, R9, tuple(w), tuple(wd), legs
-        )  # type: ignore[arg-type]
+        q, v, a, Einv, sdot, _, Jcols, ufac = self._motion_stage(_FLOATS, R9, w, wd, legs)
         return q, v, a, Einv, sdot, Jcols, ufac
 
     def _rest_configuration(self, R: ArrayLike) -> FloatArray:
