@@ -255,10 +255,12 @@ _LastPose = tuple[list[list[float]], tuple[float, ...] | None, tuple[float, floa
 def _servo_inputs(
     s: ArrayLike, guess: ArrayLike | None, check: bool, last: _LastPose | None
 ) -> tuple[list[float], list[list[float]], bool] | None:
-    """Travels and guess of one pose as plain floats, checked in floats (the servo loop's
-    fast path: a few hundred ns instead of numpy's microseconds), and whether the guess
-    is the ``last`` pose returned; or None to take the general path (other shapes or
-    types, and every input that fails, whose error the general path then words)."""
+    """Travels and guess of one pose as plain floats, the guess checked in floats (the
+    servo loop's fast path: a few hundred ns instead of numpy's microseconds), and
+    whether the guess is the ``last`` pose returned; or None to take the general path
+    (other shapes or types, and a guess that fails, whose error the general path then
+    words). Travels are not checked here: NaN or off-rail ones fail the Newton's first
+    test, and :meth:`ClosedFormKinematics._explain_failure` words that."""
     if type(s) is not np.ndarray or s.shape != (3,) or s.dtype != np.float64:
         return None
     if guess is None:
@@ -268,8 +270,6 @@ def _servo_inputs(
     else:
         return None
     sl = s.tolist()
-    if not (math.isfinite(sl[0]) and math.isfinite(sl[1]) and math.isfinite(sl[2])):
-        return None
     if last is not None and rows == last[0]:  # the pose this FK returned last, from a
         # checked guess: a rotation to 1e-14 (see _fk_scalar), no check needed
         return sl, rows, True
