@@ -90,3 +90,23 @@ def test_servo_fk_uses_the_c_and_falls_back_without_a_compiler(monkeypatch) -> N
 def test_batch_ik_kernel_falls_back_without_a_compiler() -> None:
     assert batch_ik_kernel("/nonexistent/cc") is None  # the numpy batch IK then runs
     assert pm_pin.Mechanism().kinematics.batch_backend in {"c", "numpy"}
+
+
+def test_compiled_servo_loop_keeps_its_poses_rotations(compiled) -> None:  # type: ignore[no-untyped-def]
+    """50,000 chained calls along the paper's motion, forth and back, each pose the next
+    guess: the poses stay rotations to 1e-13 (the Newton steps' rounding once shrank the
+    columns by ~2e-17 a call, 1e-12 here, and the C's guess check would have refused the
+    loop's guess after about a day at 1 kHz) and solve the IK's input to 1e-12 rad."""
+    mech = pm_pin.Mechanism()
+    R = paper_motion("xyz", samples=1001).R
+    s = mech.ik(R)
+    order = np.concatenate([np.arange(len(s)), np.arange(len(s))[::-1]])
+    prev = R[0]
+    worst_rot = worst_pose = 0.0
+    for _ in range(25):
+        for k in order:
+            prev = compiled.fk(s[k], prev)
+            worst_pose = max(worst_pose, float(angle_between(prev, R[k])))
+        worst_rot = max(worst_rot, float(np.abs(prev.T @ prev - np.eye(3)).max()))
+    assert worst_rot < 1e-13
+    assert worst_pose < 1e-12

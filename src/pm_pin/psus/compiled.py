@@ -68,6 +68,27 @@ static int pmk_api_is_rotation(const double *R)
     return a0 * (b1 * c2 - b2 * c1) - b0 * (a1 * c2 - a2 * c1) + c0 * (a1 * b2 - a2 * b1) > 0.0;
 }
 
+/* R made a rotation again: the Newton steps' rounding shrinks its columns by ~1e-17 a
+   call, which a servo loop feeding each pose back as the next guess would add up to a
+   refused guess within a day; one first-order polar step R (3 I - R^T R) / 2 on the
+   first two columns, the third their cross product */
+static void pmk_api_orthonormalize(double M[3][3])
+{
+    const double e00 = M[0][0] * M[0][0] + M[1][0] * M[1][0] + M[2][0] * M[2][0] - 1.0;
+    const double e11 = M[0][1] * M[0][1] + M[1][1] * M[1][1] + M[2][1] * M[2][1] - 1.0;
+    const double e01 = M[0][0] * M[0][1] + M[1][0] * M[1][1] + M[2][0] * M[2][1];
+    const double h0 = 1.0 - 0.5 * e00, h1 = 1.0 - 0.5 * e11, q = 0.5 * e01;
+    int r;
+    for (r = 0; r < 3; r++) {
+        const double c0 = M[r][0], c1 = M[r][1];
+        M[r][0] = h0 * c0 - q * c1;
+        M[r][1] = h1 * c1 - q * c0;
+    }
+    M[0][2] = M[1][0] * M[2][1] - M[2][0] * M[1][1];
+    M[1][2] = M[2][0] * M[0][1] - M[0][0] * M[2][1];
+    M[2][2] = M[0][0] * M[1][1] - M[1][0] * M[0][1];
+}
+
 int pmk_api_fk(const double *s, double *R, int *iterations)
 {
     double M[3][3];
@@ -78,9 +99,11 @@ int pmk_api_fk(const double *s, double *R, int *iterations)
     for (k = 0; k < 9; k++)
         M[k / 3][k % 3] = R[k];
     code = pmk_fk_matrix(s, M, iterations);
-    if (code == PMK_OK)
+    if (code == PMK_OK) {
+        pmk_api_orthonormalize(M);
         for (k = 0; k < 9; k++)
             R[k] = M[k / 3][k % 3];
+    }
     return code;
 }
 
