@@ -1106,18 +1106,23 @@ class ClosedFormKinematics:
             G = np.eye(3) if guess is None else _as_rotations(guess, check, "guess")
             sl, Gl = v.tolist(), G.tolist()
         out = self._fk_scalar(sl, Gl, tol, max_iter, x, first)
-        if first is not None and (out.R is None or not out.same_mode):
-            out = self._fk_scalar(sl, Gl, tol, max_iter, x)  # the prediction misled: plain
         R = out.R
+        same = R is not None and out.same_mode
+        if first is not None and not same:  # the prediction misled: a plain start
+            out = self._fk_scalar(sl, Gl, tol, max_iter, x)
+            R = out.R
+            same = R is not None and out.same_mode
         if (
             R is not None
-            and (not keep_mode or out.same_mode)
+            and (same or not keep_mode)
             and (max_condition is None or out.kappa_exceeds(max_condition) is None)
         ):
             if known or check or guess is None:  # a pose from a checked guess
                 turn = out.turn if known else None  # a path's step only from the last pose
-                if turn is not None and turn[0] ** 2 + turn[1] ** 2 + turn[2] ** 2 > 1e-2:
-                    turn = None  # more than 0.1 rad: a jump, not a servo period's turn
+                if turn is not None:
+                    t0, t1, t2 = turn
+                    if t0 * t0 + t1 * t1 + t2 * t2 > 1e-2:
+                        turn = None  # more than 0.1 rad: a jump, not a servo period's turn
                 self._last_pose = (R, out.x, turn)
             return np.array(R)
         self._refuse_fk(sl, Gl, out, tol, max_iter, keep_mode, max_condition)
