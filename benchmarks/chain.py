@@ -19,10 +19,14 @@ The paper's mechanism: closed-loop FK and IK along a 1 kHz trajectory of the pap
 ``getFrameJacobian``.
 
 Toolbox (toolbox-parallel-robots + example-parallel-robots' own loader, pin 3.3.1, in the
-benchmark-only venv /tmp/toolbox_venv33, never a dependency): its loader on the same
-files, its mount (``closedLoopMountProximal``) for q*, then FK = ``closedLoopForward-
-KinematicsScipy`` with the motors at q* + 0.05 from q*, IK = ``closedLoopInverseKinematics-
-Scipy`` of the frame's pose there from q*; residual norms reported. The script prints
+benchmark-only venv /tmp/toolbox_venv33, never a dependency; built with ``python3 -m venv
+/tmp/toolbox_venv33 && /tmp/toolbox_venv33/bin/pip install pin==3.3.1 scipy casadi
+qpsolvers pyyaml`` and the two Gepetto repositories' sources on its path, e.g. a ``.pth``
+file in its site-packages naming their checkouts): its loader on the same files (the
+paper's mechanism too, as ``description/`` ships it), its mount
+(``closedLoopMountProximal``) for q*, then FK = ``closedLoopForwardKinematicsScipy`` with
+the motors at q* + 0.05 from q*, IK = ``closedLoopInverseKinematicsScipy`` of the frame's
+pose there from q*; residual norms reported. The script prints
 ``toolbox: not available (reason)`` when that venv is absent or fails.
 """
 
@@ -68,13 +72,22 @@ ROBOTS = {
     "own/four_bar": "own/four_bar",
     "own/agile_eye": "own/agile_eye",
     "own/stewart": "own/stewart",
+    # the paper's 3-PSU/S as the project ships it (description/, from `pm-pin export`)
+    "paper/pm_pin": "../../description",
 }
 
 
-def _load(folder: str) -> ChainModel:
-    d = DATA / folder
+def _files(folder: str) -> tuple[Path, Path]:
+    """The URDF and closure YAML of a robot folder (``robot.yaml``, else the only one)."""
+    d = (DATA / folder).resolve()
     urdf = next(iter(sorted(d.glob("*.urdf"))))
-    return ChainModel.from_files(urdf, d / "robot.yaml", meshes=False)
+    yaml = d / "robot.yaml"
+    return urdf, yaml if yaml.exists() else next(iter(sorted(d.glob("*.yaml"))))
+
+
+def _load(folder: str) -> ChainModel:
+    urdf, yaml = _files(folder)
+    return ChainModel.from_files(urdf, yaml, meshes=False)
 
 
 def _ik_frame(cm: ChainModel) -> str:
@@ -242,7 +255,7 @@ for job in jobs:
     r = {"robot": job["robot"]}
     try:
         model, cms, act, _, _ = quiet(lambda: completeRobotLoader(
-            job["dir"], job["urdf"], "robot.yaml", False))
+            job["dir"], job["urdf"], job["yaml"], False))
         data = model.createData()
         cds = [c.createData() for c in cms]
         res = lambda q: float(np.linalg.norm(constraintsResidual(model, data, cms, cds, q)))
@@ -271,18 +284,19 @@ for job in jobs:
 def bench_toolbox(calls: int) -> tuple[dict[str, dict[str, object]], str]:
     """Toolbox results per robot, or ({}, the reason it cannot run)."""
     if not TOOLBOX_PYTHON.exists():
-        return {}, f"{TOOLBOX_PYTHON} is absent (see the research notes for how it was built)"
+        return {}, f"{TOOLBOX_PYTHON} is absent (the module docstring says how to build it)"
     jobs = []
     for name, folder in ROBOTS.items():
-        if not folder.startswith("example_parallel_robots"):
+        if folder.startswith("own/"):  # ours only: the toolbox has no closed form to meet
             continue
         cm = _load(folder)
-        d = DATA / folder
+        urdf, yaml = _files(folder)
         jobs.append(
             {
                 "robot": name,
-                "dir": str(d) + "/",
-                "urdf": next(iter(sorted(d.glob("*.urdf")))).name,
+                "dir": str(urdf.parent) + "/",
+                "urdf": urdf.name,
+                "yaml": yaml.name,
                 "frame": _ik_frame(cm),
                 "step": dict(zip(cm.actuated_names, _steps(cm).tolist(), strict=True)),
                 "calls": calls,

@@ -311,3 +311,66 @@ def test_export_urdf_writes_the_chosen_drives_limits(tmp_path: Path) -> None:
     assert float(limit.get("effort")) == pytest.approx(standstill_force(drive))
     assert float(limit.get("velocity")) < 0.08  # a finer screw: slower, stronger
     assert float(limit.get("effort")) > standstill_force(Drive())
+
+
+def test_the_chain_engine_opens_the_committed_description() -> None:
+    """The shipped files as any other robot: ``ChainModel.from_files`` applies the YAML's
+    joint replacements (the platform's three hinges -> one ball) and takes ``pm_pin.home``
+    (zeros on the replaced hinges carry over); the chain then has 3 DOF and its FK puts
+    the platform where the closed form does, and ``pm-pin chain verify`` says so."""
+    import subprocess
+    import sys
+
+    import pm_pin
+    from pm_pin.chain import ChainModel
+    from pm_pin.chain.mobility import mobility_report
+    from pm_pin.rotations import angle_between
+
+    cm = ChainModel.from_files(COMMITTED / URDF_NAME, COMMITTED / YAML_NAME, meshes=False)
+    assert cm.replacement.spherical == ("platform_rz",)
+    assert set(cm.replacement.fixed) == {"platform_rx", "platform_ry"}
+    assert np.abs(cm.residual(cm.q_home)).max() < 1e-10
+    assert mobility_report(cm)["jacobian_dof"] == 3
+    mech = pm_pin.Mechanism()
+    fid = cm.model.getFrameId("platform")
+    travel_at_zero = yaml.safe_load((COMMITTED / YAML_NAME).read_text())["pm_pin"]["travel_at_zero"]
+    q = cm.q_home
+    for R in rotation_xyz(np.radians([0.0, 4.0, 8.0]), np.radians([0.0, -3.0, 5.0]), 0.1):
+        s = mech.ik(R)
+        q = cm.fk(s - np.asarray(travel_at_zero), q)
+        cm.residual(q)
+        got = np.array(pin.updateFramePlacement(cm.model, cm.data, fid).rotation)
+        assert float(angle_between(got, R)) < 1e-9
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pm_pin",
+            "chain",
+            "verify",
+            str(COMMITTED / URDF_NAME),
+            str(COMMITTED / YAML_NAME),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "DOF by Jacobian rank        3" in done.stdout
+
+
+def test_a_home_value_on_a_replaced_joint_must_be_zero(tmp_path: Path) -> None:
+    """A home of 0.2 rad on a hinge the YAML makes a ball has no one meaning there: the
+    loader says so, naming the joint, instead of opening another home."""
+    from pm_pin.chain import ChainModel
+    from pm_pin.errors import DescriptionError
+
+    text = (
+        (COMMITTED / YAML_NAME)
+        .read_text()
+        .replace("    platform_rz: 0\n", "    platform_rz: 0.2\n")
+    )
+    assert "platform_rz: 0.2" in text
+    (tmp_path / YAML_NAME).write_text(text)
+    with pytest.raises(DescriptionError, match=r"platform_rz.*SPHERICAL.*home of 0"):
+        ChainModel.from_files(COMMITTED / URDF_NAME, tmp_path / YAML_NAME, meshes=False)

@@ -123,7 +123,27 @@ def find_home(cm: _Chain, where: str, chain_class: type) -> tuple[FloatArray, st
     """
     model = cm.model
     q = pin.neutral(model)
+    # joints the YAML's replacements locked (FIXED) or made balls (SPHERICAL): their zero
+    # is the new model's neutral, so a home of 0 holds as it is; another value has no
+    # one meaning in the new joint
+    replaced: dict[str, str] = {}
+    rep = getattr(cm, "replacement", None)
+    if rep is not None:
+        replaced.update(dict.fromkeys(rep.fixed, "FIXED"))
+        replaced.update(dict.fromkeys(rep.spherical, "SPHERICAL"))
     for name, value in cm.spec.home.items():
+        if name in replaced:
+            if value != 0.0:
+                raise DescriptionError(
+                    f"{where}: pm_pin.home {name!r}",
+                    f"is {value:g}, but joint_type makes the joint {replaced[name]}: only a "
+                    "home of 0 (the new joint's neutral) carries over; give 0 or drop the entry",
+                )
+            if not model.existJointName(name):  # FIXED: gone; SPHERICAL: neutral
+                continue
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq != 1 and not (joint.nq == 2 and joint.nv == 1):
+                continue  # the ball's neutral, as q already holds
         if not model.existJointName(name):
             raise DescriptionError(
                 f"{where}: pm_pin.home {name!r}",
