@@ -769,10 +769,60 @@ def test_the_servo_loops_predicted_step_changes_no_pose(rng: np.random.Generator
             continue
         G = exp_so3(rng.normal(size=3) * 0.01) @ R
         turn = tuple(float(v) for v in rng.normal(size=3) * 0.6)
-        kin._last_pose = (G.tolist(), None, turn)  # as if G were the last pose returned
+        kin._last_pose = (G.tolist(), None, turn, None)  # as if G were the last pose returned
         got = mech.fk(s, G)
         plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
         assert float(angle_between(got, plain)) < 1e-12
         assert float(angle_between(got, R)) < 1e-12
         n += 1
     assert n > 150
+
+
+def test_a_servo_loop_is_stopped_where_kappa_ii_passes_max_condition() -> None:
+    """Chained single-pose calls towards the type II surface (torsion at zero tilt): each
+    pose is returned while kappa_II <= 100, the first past it is refused as near_type2."""
+    mech = pm_pin.Mechanism()
+    ang = np.radians(np.linspace(-5.0, -13.4, 400))
+    R = rotation_z(ang)
+    s = mech.ik(R)
+    kappa = mech.singularity_report(R).type2_condition
+    first_over = int(np.argmax(kappa > 100.0))
+    assert 0 < first_over < len(ang) - 1
+    prev = R[0]
+    for k in range(1, first_over):
+        prev = mech.fk(s[k], prev)
+        assert float(angle_between(prev, R[k])) < 1e-10
+    with pytest.raises(pm_pin.AssemblyModeChange) as info:
+        mech.fk(s[first_over], prev)
+    assert info.value.reason == "near_type2"
+
+
+def test_the_start_mode_comes_from_the_last_solution_only_where_certified() -> None:
+    """The servo FK takes the guess's mode (det K's sign, the branches) from the last
+    solution's record when a bound proves the travels' change cannot have changed it,
+    and evaluates it otherwise: a record of the other sign is taken at the same travels
+    (certified, so it is the record that speaks), and not 1 mm away once its |det K| is
+    a millionth (the bound |ds| max|a_i| < |det K| / |K|_F^2 then fails)."""
+    from pm_pin.psus.closed_form import FK_TOL
+
+    mech = pm_pin.Mechanism()
+    kin = mech.kinematics
+    R = paper_motion("xyz", samples=101).R
+    s = mech.ik(R)
+    prev = R[0]
+    for k in range(1, 50):
+        prev = mech.fk(s[k], prev)
+    assert kin._last_pose is not None
+    rows, x, turn, record = kin._last_pose
+    assert turn is not None and record is not None
+    sl = s[50].tolist()
+    plain = kin._fk_scalar(sl, rows, FK_TOL, 30)
+    chained = kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, record)
+    assert chained.start[1] == plain.start[1]
+    assert (chained.start[0] > 0) == (plain.start[0] > 0)
+    travels, det_p, f2_p, lu = record
+    here = tuple(v - (a - b) for v, a, b in zip(lu, sl, travels, strict=True))  # at sl
+    flipped = (sl, -det_p, f2_p, here)
+    assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, flipped).start[0] == -det_p
+    weak = ([v - 1e-3 for v in sl], -1e-6 * det_p, f2_p, tuple(v - 1e-3 for v in here))
+    assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, weak).start[0] == plain.start[0]

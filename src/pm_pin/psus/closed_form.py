@@ -243,13 +243,23 @@ def _run_kernel(
 
 
 _IDENTITY = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+_NDARRAY, _F64 = np.ndarray, np.dtype(np.float64)  # (a native float64 array's dtype is _F64)
+#: A solution's data for the next call's start mode: its travels [m], det K [m^6],
+#: |K|_F^2 [m^4] and l_i . u_i per leg [m].
+_LastMode = tuple[list[float], float, float, tuple[float, float, float]]
 #: The last pose the single-pose FK returned (rows of plain floats), its R a_i
-#: (x_1, y_1, z_1, x_2, ...) [m] or None, and the turn [rad] that led to it from the
-#: pose returned before, when that was its guess, or None: a servo loop's next guess,
-#: whose first Newton evaluation then needs neither the rotation check nor the
-#: products R a_i, and whose first step is that turn again (a linear prediction along
-#: the path; one Newton step then meets the tolerance at 1 kHz).
-_LastPose = tuple[list[list[float]], tuple[float, ...] | None, tuple[float, float, float] | None]
+#: (x_1, y_1, z_1, x_2, ...) [m] or None, the turn [rad] that led to it from the pose
+#: returned before, when that was its guess, or None, and its :data:`_LastMode`: a servo
+#: loop's next guess, whose first Newton evaluation then needs neither the rotation
+#: check nor the products R a_i, whose first step is that turn again (a linear
+#: prediction along the path; one Newton step then meets the tolerance at 1 kHz), and
+#: whose mode needs no K where a bound certifies it.
+_LastPose = tuple[
+    list[list[float]],
+    tuple[float, ...] | None,
+    tuple[float, float, float] | None,
+    _LastMode | None,
+]
 
 
 def _servo_inputs(
@@ -261,11 +271,11 @@ def _servo_inputs(
     (other shapes or types, and a guess that fails, whose error the general path then
     words). Travels are not checked here: NaN or off-rail ones fail the Newton's first
     test, and :meth:`ClosedFormKinematics._explain_failure` words that."""
-    if type(s) is not np.ndarray or s.shape != (3,) or s.dtype != np.float64:
+    if type(s) is not _NDARRAY or s.shape != (3,) or s.dtype is not _F64:
         return None
     if guess is None:
         rows = _IDENTITY
-    elif type(guess) is np.ndarray and guess.shape == (3, 3) and guess.dtype == np.float64:
+    elif type(guess) is _NDARRAY and guess.shape == (3, 3) and guess.dtype is _F64:
         rows = guess.tolist()
     else:
         return None
@@ -343,9 +353,30 @@ class _NewtonResult:
             ...) [m]; None when R was changed after them (made a rotation again).
         turn: The sum of the steps taken [rad] (about the rotation vector from the
             guess to the solution, in the world frame), or None.
+        flat: The pose's 9 entries row after row (numpy makes an array of them faster
+            than of ``R``'s rows), or None.
+        lu: l_i . u_i per leg at the solution [m] (``end``'s branches are their signs).
+        f2: |K|_F^2 at the solution [m^4].
+        same: Whether the solution is in the guess's mode (:attr:`same_mode`).
+        bounded: Whether |K|_F^3 / |det K| <= the ``limit`` asked for (then kappa_II is
+            below it: :meth:`kappa_exceeds` returns None without computing it).
     """
 
-    __slots__ = ("K", "R", "end", "iterations", "residual", "start", "turn", "x")
+    __slots__ = (
+        "K",
+        "R",
+        "bounded",
+        "end",
+        "f2",
+        "flat",
+        "iterations",
+        "lu",
+        "residual",
+        "same",
+        "start",
+        "turn",
+        "x",
+    )
 
     def __init__(
         self,
@@ -357,8 +388,14 @@ class _NewtonResult:
         K: tuple[tuple[float, float, float], ...] | None = None,
         x: tuple[float, ...] | None = None,
         turn: tuple[float, float, float] | None = None,
+        lu: tuple[float, float, float] | None = None,
+        f2: float = math.nan,
+        same: bool = True,
+        bounded: bool = False,
+        flat: tuple[float, ...] | None = None,
     ) -> None:
         self.R = R
+        self.flat = flat
         self.iterations = iterations
         self.residual = residual
         self.start = start
@@ -366,6 +403,10 @@ class _NewtonResult:
         self.K = K
         self.x = x
         self.turn = turn
+        self.lu = lu
+        self.f2 = f2
+        self.same = same
+        self.bounded = bounded
 
     def kappa_exceeds(self, limit: float) -> float | None:
         """cond(K) at the solution if it exceeds ``limit``, else None.
@@ -375,20 +416,7 @@ class _NewtonResult:
         """
         if self.K is None or self.end is None:
             return None
-        det = self.end[0]
-        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = self.K
-        # |K|_F^2 summed in row order, as sum(v * v for row in K for v in row) would
-        f2 = (
-            k00 * k00
-            + k01 * k01
-            + k02 * k02
-            + k10 * k10
-            + k11 * k11
-            + k12 * k12
-            + k20 * k20
-            + k21 * k21
-            + k22 * k22
-        )
+        det, f2 = self.end[0], self.f2
         if f2 * math.sqrt(f2) <= limit * abs(det):
             return None
         kappa = cond3(self.K, det)
@@ -397,10 +425,7 @@ class _NewtonResult:
     @property
     def same_mode(self) -> bool:
         """Solution and guess share the sign of det K and the IK branch of every leg."""
-        if self.start is None or self.end is None:
-            return True
-        (d0, b0), (d1, b1) = self.start, self.end
-        return b0 == b1 and (d0 == 0.0 or (d0 > 0.0) == (d1 > 0.0))
+        return self.same
 
     @property
     def mode_change(self) -> str:
@@ -521,6 +546,8 @@ class ClosedFormKinematics:
         self._planar = all(v[2] == 0.0 for v in self._af)
         #: The last pose the single-pose FK returned, and its R a_i (see :data:`_LastPose`).
         self._last_pose: _LastPose | None = None
+        #: max |a_i|^2 [m^2], a hair up: how far K moves with the travels (servo FK)
+        self._a_max2 = max(self._a2f) * (1.0 + 1e-9)
         s_home = self._ik_batch(np.eye(3), self.branch, True, True, compiled=False)[0]
         det_home = np.linalg.det(self._legs(np.eye(3), s_home)[1])
         #: Sign of det K at the home pose in the working mode (0 if not assemblable).
@@ -1089,11 +1116,15 @@ class ClosedFormKinematics:
         fast = _servo_inputs(s, guess, check, last)  # plain floats, for one pose
         x: tuple[float, ...] | None = None
         first: tuple[float, float, float] | None = None
-        if fast is not None and _plain_settings(tol, max_iter, max_condition):
+        mode: _LastMode | None = None
+        if fast is not None and (
+            (tol is FK_TOL and max_iter == 30 and max_condition is DEFAULT_FK_MAX_CONDITION)
+            or _plain_settings(tol, max_iter, max_condition)  # (the defaults need no check)
+        ):
             sl, Gl, known = fast
             if known:  # a servo loop: start from the guess turned as the last call turned
                 assert last is not None
-                x, first = last[1], last[2]
+                x, first, mode = last[1], last[2], last[3]
         else:
             known = False
             v = _as_travels(s)
@@ -1105,17 +1136,17 @@ class ClosedFormKinematics:
                 return self._fk_batch(v, guess, tol, max_iter, keep_mode, check, max_condition)
             G = np.eye(3) if guess is None else _as_rotations(guess, check, "guess")
             sl, Gl = v.tolist(), G.tolist()
-        out = self._fk_scalar(sl, Gl, tol, max_iter, x, first)
+        out = self._fk_scalar(sl, Gl, tol, max_iter, x, first, mode, max_condition)
         R = out.R
-        same = R is not None and out.same_mode
+        same = R is not None and out.same
         if first is not None and not same:  # the prediction misled: a plain start
-            out = self._fk_scalar(sl, Gl, tol, max_iter, x)
+            out = self._fk_scalar(sl, Gl, tol, max_iter, x, None, None, max_condition)
             R = out.R
-            same = R is not None and out.same_mode
+            same = R is not None and out.same
         if (
             R is not None
             and (same or not keep_mode)
-            and (max_condition is None or out.kappa_exceeds(max_condition) is None)
+            and (max_condition is None or out.bounded or out.kappa_exceeds(max_condition) is None)
         ):
             if known or check or guess is None:  # a pose from a checked guess
                 turn = out.turn if known else None  # a path's step only from the last pose
@@ -1123,8 +1154,14 @@ class ClosedFormKinematics:
                     t0, t1, t2 = turn
                     if t0 * t0 + t1 * t1 + t2 * t2 > 1e-2:
                         turn = None  # more than 0.1 rad: a jump, not a servo period's turn
-                self._last_pose = (R, out.x, turn)
-            return np.array(R)
+                end, lu = out.end, out.lu
+                mode = (
+                    None if out.x is None or end is None or lu is None else (sl, end[0], out.f2, lu)
+                )
+                self._last_pose = (R, out.x, turn, mode)
+            pose = np.array(out.flat)
+            pose.shape = (3, 3)
+            return pose
         self._refuse_fk(sl, Gl, out, tol, max_iter, keep_mode, max_condition)
 
     def _refuse_fk(
@@ -1182,6 +1219,8 @@ class ClosedFormKinematics:
         max_iter: int,
         x: tuple[float, ...] | None = None,
         first: tuple[float, float, float] | None = None,
+        mode: _LastMode | None = None,
+        limit: float | None = None,
     ) -> _NewtonResult:
         """Newton FK in plain floats; ``R`` is None when it fails (the caller explains why).
 
@@ -1189,7 +1228,10 @@ class ClosedFormKinematics:
         call that returned it), as the iteration would compute them. ``first``: a first
         step [rad] to take from the guess instead of Newton's (a servo loop's predicted
         turn; the mode at the guess is evaluated all the same, and the solution checked
-        on its own residual). The three legs are written out (no inner loop): this is
+        on its own residual). ``mode``: with ``first``, the guess's :data:`_LastMode` (the
+        guess is the last solution): the mode at the guess is taken from it where a
+        bound certifies it, without K there. ``limit``: the kappa_II the result's
+        ``bounded`` is about. The three legs are written out (no inner loop): this is
         the servo loop's hot path.
         """
         smax = self._smax
@@ -1217,111 +1259,150 @@ class ClosedFormKinematics:
         it = 0
         stepped = False  # a step was taken: R is the guess's no more
         tx = ty = tz = 0.0  # the sum of the steps [rad]
+        known_first = None  # the predicted step, when the guess's mode needs no K
+        if first is not None and mode is not None:
+            # the guess is the last solution: its mode at these travels from that one's
+            # (travels, det K, |K|_F^2, l_i . u_i), certified: K changes by ds_i (u_i x
+            # x_i), so |dK|_F <= |ds| max |a_i|, and below half of sigma_min(K) >=
+            # 2 |det K| / |K|_F^2 that cannot change the sign of det K; l_i . u_i moves
+            # by -ds_i (|u_i| = 1)
+            (p0, p1, p2), det_p, f2_p, (l0, l1, l2) = mode
+            d0, d1, d2 = s0 - p0, s1 - p1, s2 - p2
+            l0, l1, l2 = l0 - d0, l1 - d1, l2 - d2
+            if (d0 * d0 + d1 * d1 + d2 * d2) * self._a_max2 * f2_p * f2_p <= det_p * det_p and not (
+                -1e-12 <= l0 <= 1e-12 or -1e-12 <= l1 <= 1e-12 or -1e-12 <= l2 <= 1e-12
+            ):
+                start = (det_p, (l0 > 0.0, l1 > 0.0, l2 > 0.0))
+                known_first, first, x = first, None, None
         for it in range(max_iter + 1):
-            # x_i = R a_i; g_i = k_i - w_i . x_i, f_i = g_i / L_i; K row i = w_i x x_i
-            if x is not None:  # the guess's, known
-                x0, y0, z0, x1, y1, z1, x2, y2, z2 = x
-                x = None
-            elif planar:  # a_i,z = 0: the sums without their +-0.0 (only an exact zero's sign)
-                x0, y0, z0 = r00 * a0x + r01 * a0y, r10 * a0x + r11 * a0y, r20 * a0x + r21 * a0y
-                x1, y1, z1 = r00 * a1x + r01 * a1y, r10 * a1x + r11 * a1y, r20 * a1x + r21 * a1y
-                x2, y2, z2 = r00 * a2x + r01 * a2y, r10 * a2x + r11 * a2y, r20 * a2x + r21 * a2y
+            if known_first is not None:  # the predicted step from a certified start mode
+                dx, dy, dz = known_first
+                known_first = None
             else:
-                x0 = r00 * a0x + r01 * a0y + r02 * a0z
-                y0 = r10 * a0x + r11 * a0y + r12 * a0z
-                z0 = r20 * a0x + r21 * a0y + r22 * a0z
-                x1 = r00 * a1x + r01 * a1y + r02 * a1z
-                y1 = r10 * a1x + r11 * a1y + r12 * a1z
-                z1 = r20 * a1x + r21 * a1y + r22 * a1z
-                x2 = r00 * a2x + r01 * a2y + r02 * a2z
-                y2 = r10 * a2x + r11 * a2y + r12 * a2z
-                z2 = r20 * a2x + r21 * a2y + r22 * a2z
-            ka0, ka1, ka2 = w0y * z0 - w0z * y0, w0z * x0 - w0x * z0, w0x * y0 - w0y * x0
-            kb0, kb1, kb2 = w1y * z1 - w1z * y1, w1z * x1 - w1x * z1, w1x * y1 - w1y * x1
-            kc0, kc1, kc2 = w2y * z2 - w2z * y2, w2z * x2 - w2x * z2, w2x * y2 - w2y * x2
-            # adjugate columns: cross products of the rows (the first gives det K; the
-            # other two only a step needs)
-            m00, m01, m02 = kb1 * kc2 - kb2 * kc1, kb2 * kc0 - kb0 * kc2, kb0 * kc1 - kb1 * kc0
-            det = ka0 * m00 + ka1 * m01 + ka2 * m02
-            if first is not None:  # a predicted first step: at the guess only its mode
-                start = (
-                    det,
-                    (
-                        (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z > 0.0,
-                        (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z > 0.0,
-                        (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z > 0.0,
-                    ),
-                )
-                if det == 0.0 or not math.isfinite(det):
-                    break
-                dx, dy, dz = first
-                first = None
-            else:
-                g0 = k0 - (w0x * x0 + w0y * y0 + w0z * z0)
-                g1 = k1 - (w1x * x1 + w1y * y1 + w1z * z1)
-                g2 = k2 - (w2x * x2 + w2y * y2 + w2z * z2)
-                # max(|f_0|, |f_1|, |f_2|) as the builtin takes it (a later one wins only if
-                # greater), without its call
-                fmax, f1, f2 = abs(g0 * il0), abs(g1 * il1), abs(g2 * il2)
-                if f1 > fmax:
-                    fmax = f1
-                if f2 > fmax:
-                    fmax = f2
-                done = fmax <= tol
-                if it == 0 or done:  # the mode: det K and the IK branch (l_i . u_i > 0) per leg
-                    branch = (
-                        (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z > 0.0,
-                        (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z > 0.0,
-                        (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z > 0.0,
+                # x_i = R a_i; g_i = k_i - w_i . x_i, f_i = g_i / L_i; K row i = w_i x x_i
+                if x is not None:  # the guess's, known
+                    x0, y0, z0, x1, y1, z1, x2, y2, z2 = x
+                    x = None
+                elif planar:  # a_i,z = 0: the sums without their +-0.0 (only an exact zero's sign)
+                    x0, y0, z0 = r00 * a0x + r01 * a0y, r10 * a0x + r11 * a0y, r20 * a0x + r21 * a0y
+                    x1, y1, z1 = r00 * a1x + r01 * a1y, r10 * a1x + r11 * a1y, r20 * a1x + r21 * a1y
+                    x2, y2, z2 = r00 * a2x + r01 * a2y, r10 * a2x + r11 * a2y, r20 * a2x + r21 * a2y
+                else:
+                    x0 = r00 * a0x + r01 * a0y + r02 * a0z
+                    y0 = r10 * a0x + r11 * a0y + r12 * a0z
+                    z0 = r20 * a0x + r21 * a0y + r22 * a0z
+                    x1 = r00 * a1x + r01 * a1y + r02 * a1z
+                    y1 = r10 * a1x + r11 * a1y + r12 * a1z
+                    z1 = r20 * a1x + r21 * a1y + r22 * a1z
+                    x2 = r00 * a2x + r01 * a2y + r02 * a2z
+                    y2 = r10 * a2x + r11 * a2y + r12 * a2z
+                    z2 = r20 * a2x + r21 * a2y + r22 * a2z
+                ka0, ka1, ka2 = w0y * z0 - w0z * y0, w0z * x0 - w0x * z0, w0x * y0 - w0y * x0
+                kb0, kb1, kb2 = w1y * z1 - w1z * y1, w1z * x1 - w1x * z1, w1x * y1 - w1y * x1
+                kc0, kc1, kc2 = w2y * z2 - w2z * y2, w2z * x2 - w2x * z2, w2x * y2 - w2y * x2
+                # adjugate columns: cross products of the rows (the first gives det K; the
+                # other two only a step needs)
+                m00, m01, m02 = kb1 * kc2 - kb2 * kc1, kb2 * kc0 - kb0 * kc2, kb0 * kc1 - kb1 * kc0
+                det = ka0 * m00 + ka1 * m01 + ka2 * m02
+                if first is not None:  # a predicted first step: at the guess only its mode
+                    start = (
+                        det,
+                        (
+                            (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z > 0.0,
+                            (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z > 0.0,
+                            (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z > 0.0,
+                        ),
                     )
-                    if it == 0:
-                        start = (det, branch)
-                    if done:
-                        xs: tuple[float, ...] | None = (x0, y0, z0, x1, y1, z1, x2, y2, z2)
-                        if stepped:
-                            # R a rotation to rounding: the steps' rounding shrinks or skews
-                            # its columns by ~1e-17 a call, which a servo loop (each guess the
-                            # last pose) would add up to a refused guess within a day; past
-                            # 1e-14, one first-order polar step R (3 I - R^T R) / 2 on R[:, :2]
-                            e00 = r00 * r00 + r10 * r10 + r20 * r20 - 1.0
-                            e11 = r01 * r01 + r11 * r11 + r21 * r21 - 1.0
-                            e01 = r00 * r01 + r10 * r11 + r20 * r21
-                            if not (
-                                -1e-14 <= e00 <= 1e-14
-                                and -1e-14 <= e11 <= 1e-14
-                                and -1e-14 <= e01 <= 1e-14
-                            ):
-                                h0, h1, q = 1.0 - 0.5 * e00, 1.0 - 0.5 * e11, 0.5 * e01
-                                r00, r01 = h0 * r00 - q * r01, h1 * r01 - q * r00
-                                r10, r11 = h0 * r10 - q * r11, h1 * r11 - q * r10
-                                r20, r21 = h0 * r20 - q * r21, h1 * r21 - q * r20
-                                xs = None  # the x above are the uncorrected R's
-                            elif not planar:
-                                xs = None  # they used the R[:, 2] replaced below
-                            # R[:, 2] = R[:, 0] x R[:, 1] (with planar anchors, not updated)
-                            r02, r12, r22 = (
-                                r10 * r21 - r20 * r11,
-                                r20 * r01 - r00 * r21,
-                                r00 * r11 - r10 * r01,
+                    if det == 0.0 or not math.isfinite(det):
+                        break
+                    dx, dy, dz = first
+                    first = None
+                else:
+                    g0 = k0 - (w0x * x0 + w0y * y0 + w0z * z0)
+                    g1 = k1 - (w1x * x1 + w1y * y1 + w1z * z1)
+                    g2 = k2 - (w2x * x2 + w2y * y2 + w2z * z2)
+                    # max(|f_0|, |f_1|, |f_2|) as the builtin takes it (a later one wins only if
+                    # greater), without its call
+                    fmax, f1, f2 = abs(g0 * il0), abs(g1 * il1), abs(g2 * il2)
+                    if f1 > fmax:
+                        fmax = f1
+                    if f2 > fmax:
+                        fmax = f2
+                    done = fmax <= tol
+                    if it == 0 or done:  # the mode: det K and the IK branch (l_i . u_i > 0) per leg
+                        l0 = (x0 - w0x) * u0x + (y0 - w0y) * u0y + (z0 - w0z) * u0z
+                        l1 = (x1 - w1x) * u1x + (y1 - w1y) * u1y + (z1 - w1z) * u1z
+                        l2 = (x2 - w2x) * u2x + (y2 - w2y) * u2y + (z2 - w2z) * u2z
+                        branch = (l0 > 0.0, l1 > 0.0, l2 > 0.0)
+                        if it == 0:
+                            start = (det, branch)
+                        if done:
+                            # the guess's mode (sign of det K, branches) kept?
+                            same = start is None or (
+                                start[1] == branch
+                                and (start[0] == 0.0 or (start[0] > 0.0) == (det > 0.0))
                             )
-                        return _NewtonResult(
-                            [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]],
-                            it,
-                            fmax,
-                            start,
-                            (det, branch),
-                            ((ka0, ka1, ka2), (kb0, kb1, kb2), (kc0, kc1, kc2)),
-                            xs,
-                            (tx, ty, tz),
-                        )
-                if it == max_iter or det == 0.0 or not math.isfinite(det):
-                    break
-                m10, m11, m12 = kc1 * ka2 - kc2 * ka1, kc2 * ka0 - kc0 * ka2, kc0 * ka1 - kc1 * ka0
-                m20, m21, m22 = ka1 * kb2 - ka2 * kb1, ka2 * kb0 - ka0 * kb2, ka0 * kb1 - ka1 * kb0
-                sc = -1.0 / det  # solve K d = -g
-                dx = sc * (m00 * g0 + m10 * g1 + m20 * g2)
-                dy = sc * (m01 * g0 + m11 * g1 + m21 * g2)
-                dz = sc * (m02 * g0 + m12 * g1 + m22 * g2)
+                            # |K|_F^2 in row order, as sum(v * v for row in K for v in row)
+                            kf2 = ka0 * ka0 + ka1 * ka1 + ka2 * ka2 + kb0 * kb0 + kb1 * kb1
+                            kf2 = kf2 + kb2 * kb2 + kc0 * kc0 + kc1 * kc1 + kc2 * kc2
+                            xs: tuple[float, ...] | None = (x0, y0, z0, x1, y1, z1, x2, y2, z2)
+                            if stepped:
+                                # R a rotation to rounding: the steps' rounding shrinks or skews
+                                # its columns by ~1e-17 a call, which a servo loop (each guess the
+                                # last pose) would add up to a refused guess within a day; past
+                                # 1e-14, one first-order polar step R (3 I - R^T R) / 2 on R[:, :2]
+                                e00 = r00 * r00 + r10 * r10 + r20 * r20 - 1.0
+                                e11 = r01 * r01 + r11 * r11 + r21 * r21 - 1.0
+                                e01 = r00 * r01 + r10 * r11 + r20 * r21
+                                if not (
+                                    -1e-14 <= e00 <= 1e-14
+                                    and -1e-14 <= e11 <= 1e-14
+                                    and -1e-14 <= e01 <= 1e-14
+                                ):
+                                    h0, h1, q = 1.0 - 0.5 * e00, 1.0 - 0.5 * e11, 0.5 * e01
+                                    r00, r01 = h0 * r00 - q * r01, h1 * r01 - q * r00
+                                    r10, r11 = h0 * r10 - q * r11, h1 * r11 - q * r10
+                                    r20, r21 = h0 * r20 - q * r21, h1 * r21 - q * r20
+                                    xs = None  # the x above are the uncorrected R's
+                                elif not planar:
+                                    xs = None  # they used the R[:, 2] replaced below
+                                # R[:, 2] = R[:, 0] x R[:, 1] (with planar anchors, not updated)
+                                r02, r12, r22 = (
+                                    r10 * r21 - r20 * r11,
+                                    r20 * r01 - r00 * r21,
+                                    r00 * r11 - r10 * r01,
+                                )
+                            return _NewtonResult(
+                                [[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]],
+                                it,
+                                fmax,
+                                start,
+                                (det, branch),
+                                ((ka0, ka1, ka2), (kb0, kb1, kb2), (kc0, kc1, kc2)),
+                                xs,
+                                (tx, ty, tz),
+                                (l0, l1, l2),
+                                kf2,
+                                same,
+                                limit is not None and kf2 * math.sqrt(kf2) <= limit * abs(det),
+                                (r00, r01, r02, r10, r11, r12, r20, r21, r22),
+                            )
+                    if it == max_iter or det == 0.0 or not math.isfinite(det):
+                        break
+                    m10, m11, m12 = (
+                        kc1 * ka2 - kc2 * ka1,
+                        kc2 * ka0 - kc0 * ka2,
+                        kc0 * ka1 - kc1 * ka0,
+                    )
+                    m20, m21, m22 = (
+                        ka1 * kb2 - ka2 * kb1,
+                        ka2 * kb0 - ka0 * kb2,
+                        ka0 * kb1 - ka1 * kb0,
+                    )
+                    sc = -1.0 / det  # solve K d = -g
+                    dx = sc * (m00 * g0 + m10 * g1 + m20 * g2)
+                    dy = sc * (m01 * g0 + m11 * g1 + m21 * g2)
+                    dz = sc * (m02 * g0 + m12 * g1 + m22 * g2)
             xx, yy, zz = dx * dx, dy * dy, dz * dz
             th2 = xx + yy + zz
             if th2 > 1.0:  # damp steps larger than 1 rad
