@@ -732,27 +732,6 @@ def test_compiled_and_numpy_batch_ik_refuse_alike(rng: np.random.Generator) -> N
         k.ik(batches["nan"], check=False, on_unreachable="mask")
 
 
-def test_a_servo_loop_keeps_its_poses_rotations_and_exact() -> None:
-    """50,000 chained single-pose FK calls (each pose the next guess) along the paper's
-    motion, forth and back: every pose is a rotation to 1e-13 and the closed form's pose
-    (the IK's input) to 1e-12 rad. Without the re-orthonormalisation the Newton steps'
-    rounding shrank the columns by ~2e-17 a call (8e-13 here, 3e-12 after 2e5 calls: a
-    guess refused as no rotation after about a day at 1 kHz)."""
-    mech = pm_pin.Mechanism()
-    R = paper_motion("xyz", samples=1001).R
-    s = mech.ik(R)
-    order = np.concatenate([np.arange(len(s)), np.arange(len(s))[::-1]])
-    prev = R[0]
-    worst_rot = worst_pose = 0.0
-    for _ in range(25):
-        for k in order:
-            prev = mech.fk(s[k], prev)
-            worst_pose = max(worst_pose, float(angle_between(prev, R[k])))
-        worst_rot = max(worst_rot, float(np.abs(prev.T @ prev - np.eye(3)).max()))
-    assert worst_rot < 1e-13
-    assert worst_pose < 1e-12
-
-
 def test_the_servo_loops_predicted_step_changes_no_pose(rng: np.random.Generator) -> None:
     """The single-pose FK starts a servo loop's Newton from the guess turned as the last
     call turned. However wrong that prediction (here a random turn of up to ~1 rad put

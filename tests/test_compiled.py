@@ -92,12 +92,17 @@ def test_batch_ik_kernel_falls_back_without_a_compiler() -> None:
     assert pm_pin.Mechanism().kinematics.batch_backend in {"c", "numpy"}
 
 
-def test_compiled_servo_loop_keeps_its_poses_rotations(compiled) -> None:  # type: ignore[no-untyped-def]
-    """50,000 chained calls along the paper's motion, forth and back, each pose the next
-    guess: the poses stay rotations to 1e-13 (the Newton steps' rounding once shrank the
-    columns by ~2e-17 a call, 1e-12 here, and the C's guess check would have refused the
-    loop's guess after about a day at 1 kHz) and solve the IK's input to 1e-12 rad."""
+@pytest.mark.parametrize("path", ["python", "compiled"])
+def test_a_servo_loop_keeps_its_poses_rotations_and_exact(
+    path: str, request: pytest.FixtureRequest
+) -> None:
+    """50,000 chained single-pose FK calls (each pose the next guess) along the paper's
+    motion, forth and back, by the Python FK and the compiled one: every pose is a
+    rotation to 1e-13 and the IK's input to 1e-12 rad. Without the re-orthonormalisation
+    the Newton steps' rounding shrank the columns by ~2e-17 a call (~1e-12 here, 3e-12
+    after 2e5 calls: a guess refused as no rotation after about a day at 1 kHz)."""
     mech = pm_pin.Mechanism()
+    fk = mech.fk if path == "python" else request.getfixturevalue("compiled").fk
     R = paper_motion("xyz", samples=1001).R
     s = mech.ik(R)
     order = np.concatenate([np.arange(len(s)), np.arange(len(s))[::-1]])
@@ -105,7 +110,7 @@ def test_compiled_servo_loop_keeps_its_poses_rotations(compiled) -> None:  # typ
     worst_rot = worst_pose = 0.0
     for _ in range(25):
         for k in order:
-            prev = compiled.fk(s[k], prev)
+            prev = fk(s[k], prev)
             worst_pose = max(worst_pose, float(angle_between(prev, R[k])))
         worst_rot = max(worst_rot, float(np.abs(prev.T @ prev - np.eye(3)).max()))
     assert worst_rot < 1e-13
