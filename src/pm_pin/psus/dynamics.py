@@ -32,6 +32,7 @@ from pm_pin.psus.conditioning import cond3, cond_from_gram
 from pm_pin.rotations import rotation_xyz
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.psus.cdynamics import CompiledMotion
     from pm_pin.psus.closed_form import ClosedFormKinematics
     from pm_pin.psus.model import PsusModel
     from pm_pin.trajectory import OrientationTrajectory
@@ -189,6 +190,9 @@ class Dynamics(ChainDynamics):
         self._B, self._u, self._a, self._O = g.B, g.rail_unit, g.a, g.center
         self._L = g.rod_length
         self._Ls = g.rod_lengths.tolist()  # each rod's length (as built; all L by design)
+        # the compiled one-motion kernel (pm_pin.psus.cdynamics), built on first use
+        self._cmotion: CompiledMotion | None = None
+        self._cmotion_tried = False
 
     def _prepare_scalar(self) -> None:
         """Plain-float copies of the geometry for the motion kernel (built on first use)."""
@@ -228,6 +232,27 @@ class Dynamics(ChainDynamics):
         self._sf_legs = list(
             zip(self._sf_u, self._sf_QL, self._sf_offset, i_s, i_u1, i_u2, strict=True)
         )
+
+    def _ensure_scalar(self) -> None:
+        """Build the plain-float constants of the motion kernel if not yet built."""
+        if not hasattr(self, "_sf_legs"):  # the last one _prepare_scalar sets
+            self._prepare_scalar()
+
+    def _motion_kernel(self) -> CompiledMotion | None:
+        """The compiled one-motion kernel (built on the first call), or None without a
+        C compiler (then the Python kernel runs)."""
+        if not self._cmotion_tried:
+            from pm_pin.psus.cdynamics import compiled_motion
+
+            self._cmotion_tried = True
+            self._cmotion = compiled_motion(self)
+        return self._cmotion
+
+    @property
+    def motion_backend(self) -> str:
+        """``"c"`` when the inverse dynamics of one motion runs the compiled kernel
+        (:mod:`pm_pin.psus.cdynamics`), else ``"python"``."""
+        return "python" if self._motion_kernel() is None else "c"
 
     # The motion kernel: one set of formulas, run on plain floats (one motion, with
     # ``math``) or on (n,) arrays (a batch, with numpy; component-major: no (n, 3)
@@ -618,6 +643,18 @@ class Dynamics(ChainDynamics):
         (more than one sample, anything to be checked or explained at length)."""
         if not (type(R) is np.ndarray and R.shape == (3, 3) and R.dtype is _F64):
             return None
+        ck = self._cmotion if self._cmotion_tried else self._motion_kernel()
+        if ck is not None and ck.motion(R, omega, omega_dot) == 0:
+            # the C wrote q, v, a into the rnea buffer; any other code: the Python
+            # kernel below decides (and refuses, or raises, in its own words)
+            qb, vb, ab = self._sf_qva_rows
+            fc = ck.project(pin.rnea(self.model, self.data, qb, vb, ab))
+            if friction is not None:
+                for k, sd in enumerate(ck.sdot()):
+                    fc[k] += friction.viscous * sd + friction.coulomb * (
+                        1.0 if sd > 0 else (-1.0 if sd < 0 else 0.0)
+                    )
+            return fc
         w, wd = _plain3(omega), _plain3(omega_dot)
         if w is None or wd is None:
             return None
