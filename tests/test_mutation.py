@@ -46,6 +46,7 @@ MODULES = {
     "trajectory": 8,
     "psus/ckernel": 12,
     "psus/cbatch": 4,
+    "psus/cdynamics": 4,
     "export/linuxcnc": 8,
     "cli": 8,
 }
