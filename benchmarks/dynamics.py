@@ -4,7 +4,8 @@ One core (BLAS pinned to one thread), medians; the machine is shared, so read
 the ratios. Prints:
 
 - inverse dynamics of one motion (R, omega, omega_dot), against one ``pin.rnea``
-  on the same model (the floor: the recursive pass every method needs);
+  on the same model (the floor: the recursive pass every method needs), saying
+  which kernel ran ("c": :mod:`pm_pin.psus.cdynamics`; "python" without a compiler);
 - inverse dynamics of a 1000-sample trajectory per sample, against a loop of
   ``pin.rnea`` over the same samples;
 - one step of the forward simulation, against one ``pin.constraintDynamics``;
@@ -39,8 +40,8 @@ def main() -> None:
     t_one = _bench.median_time(lambda: dyn.inverse_dynamics(R, w, wd), 3000)
     t_rnea = _bench.median_time(lambda: pin.rnea(model, data, q, v, a), 3000)
     print(
-        f"inverse dynamics, one motion: {t_one * 1e6:6.1f} us | floor: pin.rnea "
-        f"{t_rnea * 1e6:5.2f} us (ratio {t_one / t_rnea:5.1f}x; target <= 40 us)"
+        f"inverse dynamics, one motion ({dyn.motion_backend}): {t_one * 1e6:6.1f} us | floor: "
+        f"pin.rnea {t_rnea * 1e6:5.2f} us (ratio {t_one / t_rnea:5.1f}x; target <= 40 us)"
     )
 
     traj = paper_motion("xyz", samples=1000, profile="smooth")

@@ -56,6 +56,14 @@ MOTION_CODES: dict[str, int] = {
 #: The layout of the output buffer: E^-1 (7), sdot (3), W_k (3 x 3), per leg the
 #: U-joint factors (3 x 9), the slider forces of the last projection (3).
 _EINV, _SDOT, _COLS, _UFAC, _F, _NOUT = 0, 7, 10, 19, 46, 49
+_INPUT_TYPE = MOTION_CODES["INPUT_TYPE"]
+_F64 = np.dtype(np.float64)
+
+
+def _is_zero(x: object) -> bool:
+    """The scalar 0 (an int or float, not a bool): omega or omega_dot at rest."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and x == 0
+
 
 _C_SOURCE = r"""
 /* pm_pin: the one-motion kinematics of the inverse dynamics (Dynamics._state_one
@@ -442,13 +450,19 @@ class CompiledMotion:
         or the scalar 0); 0, or a :data:`MOTION_CODES` value when the Python kernel must
         decide."""
         self._R[...] = R  # the C checks it is a rotation, and the finiteness
-        for x, buf in ((omega, self._w), (omega_dot, self._wd)):
-            if type(x) is np.ndarray and x.shape == (3,) and x.dtype == np.float64:
-                buf[...] = x
-            elif isinstance(x, int | float) and not isinstance(x, bool) and x == 0:
-                buf[...] = 0.0
-            else:
-                return MOTION_CODES["INPUT_TYPE"]
+        # written out for omega and omega_dot: a loop over pairs cost ~0.5 us a call
+        if type(omega) is np.ndarray and omega.shape == (3,) and omega.dtype is _F64:
+            self._w[...] = omega
+        elif _is_zero(omega):
+            self._w[...] = 0.0
+        else:
+            return _INPUT_TYPE
+        if type(omega_dot) is np.ndarray and omega_dot.shape == (3,) and omega_dot.dtype is _F64:
+            self._wd[...] = omega_dot
+        elif _is_zero(omega_dot):
+            self._wd[...] = 0.0
+        else:
+            return _INPUT_TYPE
         code: int = self._motion(*self._margs)
         return code
 
