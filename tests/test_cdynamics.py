@@ -159,7 +159,8 @@ def test_refused_motions_go_back_to_python_and_raise_its_errors(dyn: Dynamics) -
 def test_without_a_compiler_the_python_kernel_gives_the_same_forces(
     dyn: Dynamics, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    assert compiled_motion(dyn, "/nonexistent/cc") is None  # the build fails: None
+    # the build fails: None
+    assert compiled_motion(dyn._motion_constants(), dyn._sf_qva, "/nonexistent/cc") is None
     monkeypatch.setattr(cdynamics, "find_compiler", lambda compiler=None: None)
     plain = pm_pin.Mechanism().dynamics()
     assert plain.motion_backend == "python"

@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import ctypes
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,10 +34,43 @@ from pm_pin.psus.cbuild import build_library, find_compiler
 from pm_pin.psus.ckernel import _c, _c_vec
 from pm_pin.validate import ROTATION_TOL
 
-if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.dynamics import Dynamics
-
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MotionConstants:
+    """The numbers the one-motion kernel has compiled in: the plain-float constants of
+    :meth:`pm_pin.psus.dynamics.Dynamics._prepare_scalar` (given by the Dynamics, so that
+    this module does not import it).
+
+    Attributes (per leg i, three entries; world frame, [m]):
+        nv: Coordinates of the Pinocchio model (q, v, a each have nv entries).
+        kmax: The condition-number threshold above which a pose is refused [1].
+        center: The platform centre O [m].
+        rod_lengths, rail_lengths: L_i and |B_i D_i| [m].
+        branches: The IK branch, -1.0 or +1.0.
+        travel_offsets: Travel at the slider joint's zero [m] (q = s - offset).
+        anchors: a_i in the platform frame [m]; rail_starts: B_i [m]; rail_units: u_i.
+        rod_maps: Per leg the columns of Q_i / L_i [1/m] (Q_i: the U-joint frame at home).
+        idx_slider, idx_platform, idx_u1, idx_u2: The coordinates' indices in the model.
+    """
+
+    nv: int
+    kmax: float
+    center: list[float]
+    rod_lengths: list[float]
+    rail_lengths: list[float]
+    branches: list[float]
+    travel_offsets: list[float]
+    anchors: list[list[float]]
+    rail_starts: list[list[float]]
+    rail_units: list[list[float]]
+    rod_maps: list[list[tuple[float, float, float]]]
+    idx_slider: list[int]
+    idx_platform: list[int]
+    idx_u1: list[int]
+    idx_u2: list[int]
+
 
 #: The codes of :meth:`CompiledMotion.motion`: 0, or why the Python kernel decides.
 MOTION_CODES: dict[str, int] = {
@@ -381,33 +414,32 @@ def _ints(xs: list[int]) -> str:
     return "{" + ", ".join(str(int(x)) for x in xs) + "}"
 
 
-def motion_c_source(dyn: Dynamics) -> str:
-    """The C of the one-motion kernel for ``dyn``'s mechanism, as source text.
+def motion_c_source(mc: MotionConstants) -> str:
+    """The C of the one-motion kernel for the constants ``mc``, as source text.
 
     Defines ``int pmd_motion(const double *in, double *qva, double *out)`` (R, omega
     [rad/s], omega_dot [rad/s^2] in; q, v, a and the velocity map's factors out; 0
     or a :data:`MOTION_CODES` value) and ``void pmd_project(const double *tau, double
     *out)`` (rnea's torques [N, N m] to the slider forces [N] in ``out[46:49]``).
     """
-    dyn._ensure_scalar()
     values = {
-        "NV": str(int(dyn.nv)),
-        "KMAX": _c(float(dyn._sf_kmax)),
+        "NV": str(int(mc.nv)),
+        "KMAX": _c(float(mc.kmax)),
         "ROT_TOL": _c(ROTATION_TOL),
         "PI": _c(math.pi),
-        "O": _c_vec(dyn._sf_O),
-        "L": _c_vec(dyn._Ls),
-        "RAIL": _c_vec(dyn._sf_rail),
-        "BRANCH": _c_vec(dyn._sf_branch),
-        "OFFSET": _c_vec(dyn._sf_offset),
-        "A": _rows(dyn._sf_a),
-        "B": _rows(dyn._sf_B),
-        "U": _rows(dyn._sf_u),
-        "QL": ", ".join("{" + _rows([list(c) for c in QL]) + "}" for QL in dyn._sf_QL),
-        "JS": _ints(dyn._sf_idx[0]),
-        "JP": _ints(dyn._sf_idx[1]),
-        "JU1": _ints(dyn._sf_idx[2]),
-        "JU2": _ints(dyn._sf_idx[3]),
+        "O": _c_vec(mc.center),
+        "L": _c_vec(mc.rod_lengths),
+        "RAIL": _c_vec(mc.rail_lengths),
+        "BRANCH": _c_vec(mc.branches),
+        "OFFSET": _c_vec(mc.travel_offsets),
+        "A": _rows(mc.anchors),
+        "B": _rows(mc.rail_starts),
+        "U": _rows(mc.rail_units),
+        "QL": ", ".join("{" + _rows([list(c) for c in QL]) + "}" for QL in mc.rod_maps),
+        "JS": _ints(mc.idx_slider),
+        "JP": _ints(mc.idx_platform),
+        "JU1": _ints(mc.idx_u1),
+        "JU2": _ints(mc.idx_u2),
     }
     values.update({k: str(v) for k, v in MOTION_CODES.items()})
     out = _C_SOURCE
@@ -422,7 +454,7 @@ class CompiledMotion:
     """The C one-motion kernel of one mechanism, loaded from its shared library.
 
     Not thread-safe: it keeps its call buffers (numpy arrays whose memory the C reads
-    and writes, the pointers made once), and writes q, v, a into ``dyn``'s rnea buffer.
+    and writes, the pointers made once), and writes q, v, a into the Dynamics' rnea buffer.
     """
 
     def __init__(self, library: Path, qva: FloatArray) -> None:
@@ -506,13 +538,16 @@ class CompiledMotion:
         )
 
 
-def compiled_motion(dyn: Dynamics, compiler: str | None = None) -> CompiledMotion | None:
-    """The compiled one-motion kernel of ``dyn`` (built on first use, cached by a hash
-    of its source), or None without a compiler or where the build fails."""
+def compiled_motion(
+    mc: MotionConstants, qva: FloatArray, compiler: str | None = None
+) -> CompiledMotion | None:
+    """The compiled one-motion kernel of the constants ``mc`` (built on first use, cached
+    by a hash of its source), writing q, v, a into ``qva`` (3 nv,); or None without a
+    compiler or where the build fails."""
     cc = find_compiler(compiler)
     if cc is None:
         return None
     # no fused multiply-adds (GCC fuses by default where the target has them): the C
     # then rounds as the Python kernel does, operation for operation
-    lib = build_library(motion_c_source(dyn), cc, "pmd", ("-O2", "-ffp-contract=off"))
-    return None if lib is None else CompiledMotion(lib, dyn._sf_qva)
+    lib = build_library(motion_c_source(mc), cc, "pmd", ("-O2", "-ffp-contract=off"))
+    return None if lib is None else CompiledMotion(lib, qva)

@@ -32,7 +32,7 @@ from pm_pin.psus.conditioning import cond3, cond_from_gram
 from pm_pin.rotations import rotation_xyz
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.cdynamics import CompiledMotion
+    from pm_pin.psus.cdynamics import CompiledMotion, MotionConstants
     from pm_pin.psus.closed_form import ClosedFormKinematics
     from pm_pin.psus.model import PsusModel
     from pm_pin.trajectory import OrientationTrajectory
@@ -245,8 +245,32 @@ class Dynamics(ChainDynamics):
             from pm_pin.psus.cdynamics import compiled_motion
 
             self._cmotion_tried = True
-            self._cmotion = compiled_motion(self)
+            mc = self._motion_constants()  # builds _sf_qva too
+            self._cmotion = compiled_motion(mc, self._sf_qva)
         return self._cmotion
+
+    def _motion_constants(self) -> MotionConstants:
+        """The plain-float constants of the motion kernel, for its C (see _prepare_scalar)."""
+        from pm_pin.psus.cdynamics import MotionConstants
+
+        self._ensure_scalar()
+        return MotionConstants(
+            nv=int(self.nv),
+            kmax=float(self._sf_kmax),
+            center=self._sf_O,
+            rod_lengths=self._Ls,
+            rail_lengths=self._sf_rail,
+            branches=self._sf_branch,
+            travel_offsets=self._sf_offset,
+            anchors=self._sf_a,
+            rail_starts=self._sf_B,
+            rail_units=self._sf_u,
+            rod_maps=self._sf_QL,
+            idx_slider=self._sf_idx[0],
+            idx_platform=self._sf_idx[1],
+            idx_u1=self._sf_idx[2],
+            idx_u2=self._sf_idx[3],
+        )
 
     @property
     def motion_backend(self) -> str:
