@@ -3,8 +3,9 @@
 A library is keyed by a hash of its source, the compiler and the flags, and kept in
 :func:`cache_dir`; it is written atomically, so a half-built one is never loaded.
 Without a compiler, or where the build fails, the callers get None and run their
-Python fallback. Used by :mod:`pm_pin.psus.compiled` (the servo-loop C kinematics)
-and :mod:`pm_pin.psus.cbatch` (the batch inverse kinematics).
+Python fallback. Used by :mod:`pm_pin.psus.compiled` (the servo-loop C kinematics),
+:mod:`pm_pin.psus.cbatch` (the batch inverse kinematics) and :mod:`pm_pin.psus.cdynamics`
+(the one-motion inverse dynamics' kinematics).
 """
 
 from __future__ import annotations

@@ -645,6 +645,12 @@ class Dynamics(ChainDynamics):
         Gravity, the inertia of every body (platform with payload, rods,
         sliders) and, if given, rail friction. ``omega = omega_dot = 0`` gives
         the static forces holding the pose.
+
+        One motion (R (3, 3)) takes a fast path: the motion kernel in C
+        (:mod:`pm_pin.psus.cdynamics`, built on the first call, about 0.3 s once per
+        parameter set, then cached on disk) and one ``pin.rnea``, some 7 us; without a
+        C compiler the same kernel in plain Python floats, some 40 us. Both give the
+        same forces (to 1e-12 of the largest) and the same refusals.
         """
         one = self._inverse_dynamics_one(R, omega, omega_dot, friction)
         if one is not None:
@@ -663,8 +669,9 @@ class Dynamics(ChainDynamics):
         omega_dot: ArrayLike | float,
         friction: RailFriction | None,
     ) -> FloatArray | None:
-        """The forces (3,) of one motion by the scalar path, or None for the batch path
-        (more than one sample, anything to be checked or explained at length)."""
+        """The forces (3,) of one motion by the scalar path (the compiled kernel, else
+        the Python one), or None for the batch path (more than one sample, anything to be
+        checked or explained at length)."""
         if not (type(R) is np.ndarray and R.shape == (3, 3) and R.dtype is _F64):
             return None
         ck = self._cmotion if self._cmotion_tried else self._motion_kernel()
