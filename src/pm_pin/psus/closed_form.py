@@ -357,7 +357,8 @@ class _NewtonResult:
             than of ``R``'s rows), or None.
         lu: l_i . u_i per leg at the solution [m] (``end``'s branches are their signs).
         f2: |K|_F^2 at the solution [m^4].
-        same: Whether the solution is in the guess's mode (:attr:`same_mode`).
+        same: Whether solution and guess share the sign of det K (or det K was 0 at the
+            guess) and the IK branch of every leg (True without a solution).
         bounded: Whether |K|_F^3 / |det K| <= the ``limit`` asked for (then kappa_II is
             below it: :meth:`kappa_exceeds` returns None without computing it).
     """
@@ -421,11 +422,6 @@ class _NewtonResult:
             return None
         kappa = cond3(self.K, det)
         return kappa if kappa > limit else None
-
-    @property
-    def same_mode(self) -> bool:
-        """Solution and guess share the sign of det K and the IK branch of every leg."""
-        return self.same
 
     @property
     def mode_change(self) -> str:
@@ -1177,7 +1173,7 @@ class ClosedFormKinematics:
         """Raise the error of a single-pose FK whose Newton result ``out`` is refused."""
         if out.R is None:
             self._explain_failure(np.array(sl), out, tol, max_iter)
-        if keep_mode and not out.same_mode:
+        if keep_mode and not out.same:
             raise AssemblyModeChange(
                 None,
                 float(angle_between(np.array(Gl), np.array(out.R))),
