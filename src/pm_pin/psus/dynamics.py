@@ -67,6 +67,12 @@ class RailFriction:
         v = np.asarray(sdot, dtype=float)
         return self.viscous * v + self.coulomb * np.sign(v)
 
+    def force_one(self, sdot: float) -> float:
+        """The same for one slider rate ``sdot`` [m/s], in plain floats [N]."""
+        return self.viscous * sdot + self.coulomb * (
+            1.0 if sdot > 0 else (-1.0 if sdot < 0 else 0.0)
+        )
+
 
 class _FloatMath:
     """The functions the motion kernel needs, on plain floats."""
@@ -682,9 +688,7 @@ class Dynamics(ChainDynamics):
             fc = ck.project(pin.rnea(self.model, self.data, qb, vb, ab))
             if friction is not None:
                 for k, sd in enumerate(ck.sdot()):
-                    fc[k] += friction.viscous * sd + friction.coulomb * (
-                        1.0 if sd > 0 else (-1.0 if sd < 0 else 0.0)
-                    )
+                    fc[k] += friction.force_one(sd)
             return fc
         w, wd = _plain3(omega), _plain3(omega_dot)
         if w is None or wd is None:
@@ -726,10 +730,7 @@ class Dynamics(ChainDynamics):
         ]
         if friction is not None:
             for k in range(3):
-                sd = sdot[k]
-                f[k] += friction.viscous * sd + friction.coulomb * (
-                    1.0 if sd > 0 else (-1.0 if sd < 0 else 0.0)
-                )
+                f[k] += friction.force_one(sdot[k])
         return np.array(f)
 
     def _forces(self, st: MotionState) -> FloatArray:
