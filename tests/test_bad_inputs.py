@@ -172,6 +172,13 @@ NUMBERS: list[Case] = [
     ),
     ("fk-tol-nan", lambda: MECH.fk(S_HOME, tol=np.nan), InvalidArgument, "tol"),
     ("fk-max-iter", lambda: MECH.fk(S_HOME, max_iter=0), InvalidArgument, "max_iter"),
+    # a float cap of the default's value: not taken for the default (the servo FK's shortcut)
+    (
+        "fk-max-iter-float",
+        lambda: MECH.kinematics.fk(S_HOME, EYE, max_iter=30.0),
+        InvalidArgument,
+        "max_iter must be an integer",
+    ),
     ("fk-travels-nan", lambda: MECH.fk([np.nan, 0.1, 0.1]), InvalidArgument, "NaN"),
     (
         "servo-fk-travels-nan",

@@ -1114,7 +1114,12 @@ class ClosedFormKinematics:
         first: tuple[float, float, float] | None = None
         mode: _LastMode | None = None
         if fast is not None and (
-            (tol is FK_TOL and max_iter == 30 and max_condition is DEFAULT_FK_MAX_CONDITION)
+            (
+                tol is FK_TOL
+                and type(max_iter) is int
+                and max_iter == 30
+                and max_condition is DEFAULT_FK_MAX_CONDITION
+            )
             or _plain_settings(tol, max_iter, max_condition)  # (the defaults need no check)
         ):
             sl, Gl, known = fast

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Literal, overload
 from numpy.typing import ArrayLike
 
 from pm_pin.psus.closed_form import (
+    DEFAULT_FK_MAX_CONDITION,
     DEFAULT_MAX_CONDITION,
     FK_TOL,
     AssemblyMode,
@@ -144,7 +145,7 @@ class Mechanism:
         max_iter: int = 30,
         keep_mode: bool = True,
         check: bool = True,
-        max_condition: float | None = 100.0,
+        max_condition: float | None = DEFAULT_FK_MAX_CONDITION,
     ) -> FloatArray:
         """One orientation for travels ``s`` [m], by Newton from ``guess`` (default I).
 
