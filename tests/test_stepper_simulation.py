@@ -152,3 +152,23 @@ def test_lost_steps_match_an_independent_integration() -> None:
     peak = float(np.max(np.abs(run.lag_ref)))
     diff = float(np.max(np.abs(run.lag_lib - run.lag_ref)))
     assert diff < 0.15 * peak, f"lag differs by {diff:.3g} m (peak {peak:.3g} m)"
+
+
+def test_the_default_baumgarte_gains_are_the_documented_ones_and_explicit_gains_are_used() -> None:
+    """Default gains are critically damped at omega_b = 2 pi / (20 dt): kp = omega_b^2,
+    kd = 2 omega_b. Passing those numbers gives the default run bit for bit; passing others
+    (kd much softer) lets the closures drift more."""
+    mech = pm_pin.Mechanism()
+    dt = 5e-4
+    s_home = mech.ik(np.eye(3))
+
+    def hold(t: float) -> np.ndarray:
+        return s_home + 2e-4 * math.sin(40.0 * t)
+
+    w_b = 2.0 * math.pi / (20.0 * dt)
+    default = simulate_drive(mech, hold, 0.05, dt=dt)
+    explicit = simulate_drive(mech, hold, 0.05, dt=dt, kp=w_b**2, kd=2.0 * w_b)
+    np.testing.assert_array_equal(default.q, explicit.q)
+    np.testing.assert_array_equal(default.closure_drift, explicit.closure_drift)
+    soft = simulate_drive(mech, hold, 0.05, dt=dt, kp=w_b**2, kd=0.0)
+    assert not np.array_equal(soft.q, default.q)
