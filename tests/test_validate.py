@@ -68,9 +68,9 @@ def test_infinity_in_a_short_vector_is_refused_and_its_index_named() -> None:
 
 
 def test_complex_and_boolean_arrays_are_refused_by_name() -> None:
-    with pytest.raises(InvalidArgument, match="^s is complex"):
+    with pytest.raises(InvalidArgument, match=r"^s is complex"):
         validate.finite_array(np.array([1.0 + 0j, 2.0]), "s")
-    with pytest.raises(InvalidArgument, match="^s must hold numbers, got an array of bool"):
+    with pytest.raises(InvalidArgument, match=r"^s must hold numbers, got an array of bool"):
         validate.finite_array(np.array([True, False]), "s")
 
 
@@ -85,25 +85,25 @@ def test_every_trailing_dimension_is_checked() -> None:
 def test_open_and_closed_ends_of_a_number() -> None:
     assert validate.number(0.0, "x", lo=0.0) == 0.0  # closed: the end itself is in
     assert validate.number(5.0, "x", hi=5.0) == 5.0
-    with pytest.raises(InvalidArgument, match="^x must be > 0"):
+    with pytest.raises(InvalidArgument, match=r"^x must be > 0"):
         validate.positive(0.0, "x")
-    with pytest.raises(InvalidArgument, match="^x must be < 5, got 5"):
+    with pytest.raises(InvalidArgument, match=r"^x must be < 5, got 5"):
         validate.number(5.0, "x", hi=5.0, hi_open=True)
-    with pytest.raises(InvalidArgument, match="^x must be >= 1 \\(in mm\\), got 0.5"):
+    with pytest.raises(InvalidArgument, match=r"^x must be >= 1 \(in mm\), got 0\.5"):
         validate.number(0.5, "x", "mm", lo=1.0)
-    with pytest.raises(InvalidArgument, match="^x must be finite"):
+    with pytest.raises(InvalidArgument, match=r"^x must be finite"):
         validate.number(math.nan, "x", lo=0.0, hi=1.0)  # NaN fails no comparison: caught first
 
 
 def test_integers_refuse_booleans_and_floats_and_keep_both_ends() -> None:
     assert validate.integer(np.int64(3), "n", lo=3, hi=3) == 3
-    with pytest.raises(InvalidArgument, match="^n must be an integer, got True"):
+    with pytest.raises(InvalidArgument, match=r"^n must be an integer, got True"):
         validate.integer(True, "n")
-    with pytest.raises(InvalidArgument, match="^n must be an integer, got 2.0"):
+    with pytest.raises(InvalidArgument, match=r"^n must be an integer, got 2\.0"):
         validate.integer(2.0, "n")
-    with pytest.raises(InvalidArgument, match="^n must be <= 3, got 4"):
+    with pytest.raises(InvalidArgument, match=r"^n must be <= 3, got 4"):
         validate.integer(4, "n", hi=3)
-    with pytest.raises(InvalidArgument, match="^n must be >= 3, got 2"):
+    with pytest.raises(InvalidArgument, match=r"^n must be >= 3, got 2"):
         validate.integer(2, "n", lo=3)
 
 
