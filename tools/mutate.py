@@ -11,7 +11,10 @@ For every mutant the tool copies ``src/`` to a fresh temporary folder, applies t
 mutant there (never in the working tree), puts the copy first on ``PYTHONPATH`` and
 runs the tests mapped to the mutant's module with a timeout, from a temporary working
 folder (so Hypothesis's example database of the working tree is not touched). A
-failing test *kills* the mutant; passing tests let it *survive*. Mutants whose
+failing test *kills* the mutant. With ``--whole-suite`` a mutant that the module's
+tests let through then meets the rest of the suite (``-x``, every test file but those
+that only compare the source text with this list: :data:`NOT_KILLERS`); only a mutant
+that passes everything *survives*. Mutants whose
 reason for being harmless is written down in ``tests/EQUIVALENT_MUTANTS.md`` are
 *equivalent* and not run (``--check-equivalent`` runs them to confirm that they
 survive). The kill rate of a module is killed / (mutants - equivalent - stale).
@@ -53,6 +56,10 @@ SRC = ROOT / "src"
 PACKAGE = SRC / "pm_pin"
 MUTANTS_FILE = ROOT / "tools" / "mutants.toml"
 EQUIVALENT_FILE = ROOT / "tests" / "EQUIVALENT_MUTANTS.md"
+
+#: Test files that never count as a kill: they fail when the source text changes
+#: (the mutant list's own snippet checks), not when the behaviour does.
+NOT_KILLERS = ("tests/test_mutation.py",)
 
 #: Exit codes of pytest: 0 all passed, 1 some failed, 2 interrupted, 3 internal
 #: error, 4 usage error, 5 no tests collected.
@@ -324,14 +331,32 @@ def run_tests(
     return "error", seconds, f"pytest exit {proc.returncode}: {tail}"
 
 
-def run_mutant(mutant: Mutant, timeout: float) -> Outcome:
-    """Apply ``mutant`` to a copy of the source tree and run its tests."""
+def rest_of_suite(tests: Sequence[str]) -> tuple[str, ...]:
+    """pytest arguments for every test file not in ``tests`` and not in :data:`NOT_KILLERS`."""
+    skip = {a.split("::")[0] for a in tests if a.startswith("tests/")}
+    skip |= set(NOT_KILLERS)
+    files = sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "tests").glob("test_*.py"))
+    return tuple(f for f in files if f not in skip)
+
+
+def run_mutant(mutant: Mutant, timeout: float, suite_timeout: float | None = None) -> Outcome:
+    """Apply ``mutant`` to a copy of the source tree and run its tests.
+
+    With ``suite_timeout`` [s], a mutant the module's tests let through is run against
+    the rest of the suite too (:func:`rest_of_suite`), stopping at the first failure.
+    """
     line = snippet_line(mutant)
     out = Outcome(mutant.id, mutant.module, mutant.file, mutant.kind, "stale", line=line)
     if snippet_count(mutant) != 1:
         out.detail = f"snippet found {snippet_count(mutant)} times"
         return out
     status, seconds, detail = run_tests(mutant.tests, mutant, timeout)
+    if status == "passed" and suite_timeout is not None:
+        rest = rest_of_suite(mutant.tests)
+        status, more, detail = run_tests(rest, mutant, suite_timeout)
+        seconds += more
+        if status != "passed":
+            detail = f"(rest of the suite) {detail}"
     out.seconds, out.detail = seconds, detail
     if status == "error":
         # the clean run with the same arguments passed: the mutant broke the collection
@@ -453,6 +478,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="run the mutants of EQUIVALENT_MUTANTS.md too (they should survive)",
     )
+    ap.add_argument(
+        "--whole-suite",
+        action="store_true",
+        help="a mutant that survives its module's tests meets the rest of the suite (-x) "
+        "before it counts as a survivor",
+    )
     ap.add_argument("--fail-under", type=float, help="exit 1 if a module's kill rate is below")
     ap.add_argument("--json", metavar="FILE", help="write every outcome and the table as JSON")
     args = ap.parse_args(argv)
@@ -492,10 +523,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         budgets[tests] = max(60.0, args.timeout_factor * seconds)
         print(f"clean run {seconds:6.1f} s: {' '.join(tests)}", flush=True)
 
+    suite_budget: float | None = None
+    if args.whole_suite and chosen:
+        everything = rest_of_suite(())
+        status, seconds, detail = run_tests(everything, None, timeout=3600.0, stop_early=False)
+        if status != "passed":
+            print(f"the clean run of the whole suite did not pass ({status}): {detail}")
+            return 1
+        suite_budget = max(120.0, args.timeout_factor * seconds)
+        print(f"clean run {seconds:6.1f} s: the whole suite", flush=True)
+
     def one(m: Mutant) -> Outcome:
         if m.id in equivalent and not args.check_equivalent:
             return Outcome(m.id, m.module, m.file, m.kind, "equivalent", line=snippet_line(m))
-        o = run_mutant(m, budgets[m.tests])
+        o = run_mutant(m, budgets[m.tests], suite_budget)
         if m.id in equivalent and o.status == "survived":
             o.status = "equivalent"
         print(f"{o.status:<10} {o.seconds:6.1f} s  {m.id}  {o.detail}", flush=True)
