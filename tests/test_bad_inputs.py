@@ -37,6 +37,7 @@ from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
 from pm_pin.drive import Drive
 from pm_pin.psus.dynamics import RailFriction
+from pm_pin.psus.model import PsusModel
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
 from pm_pin.rotations import exp_so3
 from pm_pin.trajectory import from_rotations, paper_motion, ramp
@@ -384,6 +385,29 @@ PARAM_FILES: list[tuple[str, bytes, str]] = [
 
 # ------------------------------------------------------------------ 6. descriptions
 YAML_OK = (COMMITTED / "pm_pin.yaml").read_text()
+URDF_OK = (COMMITTED / "pm_pin.urdf").read_text()
+_SLIDER1_LIMIT = '<limit lower="-0.106462516084" upper="0.105945737332"'
+
+
+def _paper_files(old: str, new: str, in_urdf: bool = False) -> Callable[[], Any]:
+    """The paper's loader on the committed description with ``old`` replaced by ``new``,
+    from files ``bad_psus.urdf`` and ``bad_psus.yaml`` in a folder of their own."""
+
+    def call() -> Any:
+        import tempfile
+
+        text = URDF_OK if in_urdf else YAML_OK
+        assert old in text, old
+        with tempfile.TemporaryDirectory() as folder:
+            urdf, yml = Path(folder) / "bad_psus.urdf", Path(folder) / "bad_psus.yaml"
+            urdf.write_text(URDF_OK.replace(old, new) if in_urdf else URDF_OK)
+            yml.write_text(YAML_OK if in_urdf else YAML_OK.replace(old, new))
+            return PsusModel.from_files(urdf, yml, meshes=False)
+
+    return call
+
+
+_PLATFORM_JOINTS = "platform_joints: ['platform_rx', 'platform_ry', 'platform_rz']"
 DESCRIPTIONS: list[Case] = [
     (
         "yaml-type-numbers",
@@ -428,12 +452,61 @@ DESCRIPTIONS: list[Case] = [
     ),
     (
         "psus-6d",
-        lambda: pm_pin.psus.model.PsusModel.from_strings(
+        lambda: PsusModel.from_strings(
             (COMMITTED / "pm_pin.urdf").read_text(),
             YAML_OK.replace("'3d', '3d', '3d'", "'3d', '6d', '3d'"),
         ),
         DescriptionError,
         "'6d' not supported by the 3-PSU/S",
+    ),
+    # the paper's loader, from files: the chain's checks, naming the file, key and value
+    (
+        "psus-home-nan",
+        _paper_files("    u1_1: 0", "    u1_1: .nan"),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.home.u1_1: must be finite, got nan",
+    ),
+    (
+        "psus-home-string",
+        _paper_files("    u1_1: 0", "    u1_1: abc"),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.home.u1_1: must be a number [m] or [rad], got 'abc'",
+    ),
+    (
+        "psus-limit-swapped",
+        _paper_files(_SLIDER1_LIMIT, '<limit lower="0.105945737332" upper="-0.106462516084"', True),
+        DescriptionError,
+        "bad_psus.urdf (URDF): joint 'slider1_joint' <limit>: lower 0.105946 m > upper -0.106463",
+    ),
+    (
+        "psus-platform-joints-number",
+        _paper_files(_PLATFORM_JOINTS, "platform_joints: 5"),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.platform_joints: must be a list of names, got 5",
+    ),
+    (
+        "psus-platform-joints-two",
+        _paper_files(_PLATFORM_JOINTS, "platform_joints: ['platform_rx', 'platform_ry']"),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.platform_joints: must list 3 names, got ['platform_rx', 'pla",
+    ),
+    (
+        "psus-platform-frame-number",
+        _paper_files("platform_frame: platform", "platform_frame: 5"),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.platform_frame: must be a name (a string), got 5",
+    ),
+    (
+        "psus-travel-string",
+        _paper_files("travel_at_zero: [", "travel_at_zero: ['far', "),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.travel_at_zero: must list 3 numbers [m], got ['far', 0.1",
+    ),
+    (
+        "psus-travel-bool",
+        _paper_files("travel_at_zero: [0.106462516084", "travel_at_zero: [true"),
+        DescriptionError,
+        "bad_psus.yaml: pm_pin.travel_at_zero[0]: must be a number [m], got True",
     ),
 ]
 
@@ -472,7 +545,7 @@ def test_description_not_utf8(tmp_path: Path) -> None:
     (tmp_path / "r.urdf").write_bytes((COMMITTED / "pm_pin.urdf").read_bytes() + b"<!-- \xff -->")
     (tmp_path / "r.yaml").write_text(YAML_OK)
     with pytest.raises(DescriptionError, match="UTF-8"):
-        pm_pin.psus.model.PsusModel.from_files(tmp_path / "r.urdf", tmp_path / "r.yaml")
+        PsusModel.from_files(tmp_path / "r.urdf", tmp_path / "r.yaml")
 
 
 # ------------------------------------------------------------------ 7. the command line

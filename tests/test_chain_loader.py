@@ -373,6 +373,68 @@ def test_replacements_keep_frames_and_inertia() -> None:
     assert np.allclose(d_new.oMi[new.getJointId("j2_Y")].homogeneous, expected.homogeneous)
 
 
+def test_fixed_works_where_joints_and_links_share_names() -> None:
+    """URDF allows a joint and a link one name; locking a joint (FIXED) must not care.
+
+    The own four-bar with every joint named as its child link and a tool on a revolute
+    the YAML locks, against Pinocchio's own buildReducedModel of the same URDF with the
+    joints renamed apart (its name lookups need distinct names).
+    """
+    d = OWN / "four_bar_shared"
+    cm = ChainModel.from_files(d / "robot.urdf", d / "robot.yaml", meshes=True)
+    assert cm.replacement.fixed == ("tool",) and (cm.nq, cm.nv) == (4, 4)
+    urdf = (d / "robot.urdf").read_text(encoding="utf-8")
+    apart = re.sub(r'<joint name="([^"]+)"', r'<joint name="\1_j"', urdf)
+    raw = pin.buildModelFromXML(apart)
+    visual = pin.buildGeomFromUrdfString(raw, apart, pin.GeometryType.VISUAL)
+    ref, (ref_visual,) = pin.buildReducedModel(
+        raw, [visual], [raw.getJointId("tool_j")], pin.neutral(raw)
+    )
+    assert ref.nq == cm.nq
+    for a, b in zip(ref.inertias, cm.model.inertias, strict=True):  # the tool's 0.3 kg moved
+        assert np.allclose(a.toDynamicParameters(), b.toDynamicParameters(), atol=1e-15)
+    q = cm.q_home
+    m_ref = pin.crba(ref, ref.createData(), q)
+    assert np.allclose(pin.crba(cm.model, cm.model.createData(), q), m_ref, atol=1e-15)
+    d_ref, d_cm = ref.createData(), cm.model.createData()
+    pin.framesForwardKinematics(ref, d_ref, q)
+    pin.framesForwardKinematics(cm.model, d_cm, q)
+    assert ref.nframes == cm.model.nframes
+    for k in range(ref.nframes):  # same frames, same kinds, same places
+        assert ref.frames[k].type == cm.model.frames[k].type, cm.model.frames[k].name
+        assert np.allclose(d_ref.oMf[k].homogeneous, d_cm.oMf[k].homogeneous, atol=1e-14)
+    objs = list(cm.visual_model.geometryObjects)
+    assert len(objs) == len(ref_visual.geometryObjects) == 5
+    for a, b in zip(ref_visual.geometryObjects, objs, strict=True):
+        assert a.parentJoint == b.parentJoint
+        assert np.allclose(a.placement.homogeneous, b.placement.homogeneous, atol=1e-15)
+    # the same four-bar as the own one: the crank moves the rocker alike
+    plain = ChainModel.from_files(OWN / "four_bar" / "robot.urdf", OWN / "four_bar" / "robot.yaml")
+    for crank in (0.7, 1.3):
+        a, b = cm.fk([crank]), plain.fk([crank])
+        assert np.allclose(a, b, atol=1e-12)
+    # a frame named by a joint and a link is the link's (they coincide)
+    assert cm.model.frames[cm._frame_id("pin")].type == pin.FrameType.BODY
+
+
+def test_yaml_errors_name_the_yaml_file(tmp_path: Path) -> None:
+    """A content error of the closure YAML names the YAML's path, not the URDF's."""
+    urdf, yml = tmp_path / "fb.urdf", tmp_path / "closures.yaml"
+    urdf.write_text(FB_URDF, encoding="utf-8")
+    for bad, key in (
+        (FB_YAML.replace("name_mot: ['crank']", "name_mot: ['cranck']"), "name_mot 'cranck'"),
+        (FB_YAML.replace("'coupler_tip', 'pin'", "'coupler_tipp', 'pin'"), "closed_loop frame"),
+        (FB_YAML.replace("crank: 1.047197551197", "crank: 1.05"), "closed_loop ['coupler_tip'"),
+        (FB_YAML.replace("crank: 1.047197551197", "crank: nope"), "pm_pin.home.crank"),
+    ):
+        assert bad != FB_YAML
+        yml.write_text(bad, encoding="utf-8")
+        with pytest.raises(DescriptionError) as info:
+            ChainModel.from_files(urdf, yml, meshes=False)
+        assert info.value.where.startswith(f"{yml}: "), info.value
+        assert key in info.value.where and str(urdf) not in str(info.value), info.value
+
+
 def test_a_two_dof_joint_cannot_be_replaced() -> None:
     urdf, _ = _serial([])
     raw, _, _ = replace_joints(pin.buildModelFromXML(urdf), ["j1"], ["SPHERICAL"])

@@ -197,7 +197,7 @@ def test_moved_joint_origin_is_refused() -> None:
         (YAML.replace("name_mot: ['slider1_joint',", "name_mot: ['slider9',"), "slider9"),
         (YAML.replace("name_mot: ['slider1_joint',", "name_mot: ['u1_1',"), "expected JointModelP"),
         (YAML.replace("travel_at_zero: [", "travel_at_zero: [.nan, "), "travel_at_zero"),
-        (YAML.replace("travel_at_zero: [", "travel_at_zero: [0.1, "), "3 finite slider travels"),
+        (YAML.replace("travel_at_zero: [", "travel_at_zero: [0.1, "), r"must list 3 numbers \[m\]"),
         (YAML.replace("type: ['3d', '3d', '3d']", "type: ['3d', '6d', '3d']"), "'6d' not supp"),
         (YAML.replace("type: ['3d', '3d', '3d']", "type: ['3d', '3d']"), "2 types for 3"),
         ("\n".join(ln for ln in YAML.splitlines() if not ln.startswith("name_mot")), "name_mot"),

@@ -183,7 +183,9 @@ def count_joints(cm: ChainModel, q: ArrayLike | None = None) -> dict[str, Any]:
         f for f in m.frames if f.type == pin.FrameType.FIXED_JOINT and f.parentJoint == 0
     ]
     root_kg = m.inertias[0].mass - sum(f.inertia.mass for f in fixed_on_root)
-    for f in list(m.frames)[1:]:
+    for k, f in enumerate(m.frames):
+        if k == 0:
+            continue
         parent = m.frames[f.parentFrame]
         if (
             root_kg < MASSLESS_KG
@@ -195,7 +197,7 @@ def count_joints(cm: ChainModel, q: ArrayLike | None = None) -> dict[str, Any]:
         if f.type == pin.FrameType.FIXED_JOINT and f.inertia.mass >= MASSLESS_KG:
             joint_list.append(("fixed", [f.name]))
             constraints += CONSTRAINTS["fixed"]
-            child = [g.name for g in m.frames if g.parentFrame == m.getFrameId(f.name)]
+            child = [g.name for g in m.frames if g.parentFrame == k]
             parts.append(child[0] if child else f.name)
     pin.updateFramePlacements(m, d)
     for (a, b), kind, closure in zip(cm.spec.pairs, cm.spec.types, cm.closures, strict=True):

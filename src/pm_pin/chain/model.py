@@ -78,7 +78,7 @@ from pm_pin.chain.solve import (
     OperatorCache,
 )
 from pm_pin.chain.spec import ClosureSpec, parse_closure_yaml
-from pm_pin.chain.tree import check_depth_first, check_urdf_tree
+from pm_pin.chain.tree import check_depth_first, check_urdf_tree, frame_id
 from pm_pin.errors import (
     DescriptionError,
     InvalidArgument,
@@ -167,7 +167,8 @@ class ChainModel(ChainIK):
         self.urdf = urdf
         self.spec = spec
         self.where = where
-        w_urdf, w_yaml = f"{where} (URDF)", f"{where} (closure YAML)"
+        w_urdf = f"{where} (URDF)"
+        w_yaml = spec.source if spec.source is not None else f"{where} (closure YAML)"
         self.tree = check_urdf_tree(urdf, w_urdf)
         try:
             model = pin.buildModelFromXML(urdf)
@@ -287,14 +288,14 @@ class ChainModel(ChainIK):
         frame_names = [f.name for f in model.frames]
         for (a, b), kind in zip(self.spec.pairs, self.spec.types, strict=True):
             for name in (a, b):
-                if not model.existFrame(name):
+                if frame_id(model, name) < 0:
                     raise DescriptionError(
                         f"{where}: closed_loop frame {name!r}",
                         f"no such frame in the URDF{did_you_mean(name, frame_names)}",
                     )
             if (
-                model.frames[model.getFrameId(a)].parentJoint
-                == model.frames[model.getFrameId(b)].parentJoint
+                model.frames[frame_id(model, a)].parentJoint
+                == model.frames[frame_id(model, b)].parentJoint
             ):
                 raise DescriptionError(
                     f"{where}: closed_loop {[a, b]}",
@@ -664,11 +665,12 @@ class ChainModel(ChainIK):
         return np.asarray(np.linalg.pinv(JfV))
 
     def _frame_id(self, frame: str) -> int:
-        if not isinstance(frame, str) or not self.model.existFrame(frame):
+        fid = frame_id(self.model, frame) if isinstance(frame, str) else -1
+        if fid < 0:
             names = [f.name for f in self.model.frames]
             hint = did_you_mean(frame, names) if isinstance(frame, str) else ""
             raise InvalidArgument("frame", f"{frame!r} is not a frame of the model{hint}")
-        return int(self.model.getFrameId(frame))
+        return fid
 
     def __repr__(self) -> str:
         kinds = ", ".join(f"{self.spec.types.count(k)} x {k}" for k in sorted(set(self.spec.types)))

@@ -13,11 +13,14 @@ placement with its original inertia, limits, friction and damping, except:
   B of the first, at the same origin; the second carries the body. The
   joint's own frame becomes the two joint frames ``<name>_A`` and
   ``<name>_B``; every other frame on the joint moves to ``<name>_B``;
-- ``FIXED``: the joint is locked at 0 (``pin.buildReducedModel`` at the
-  neutral configuration): its child becomes part of its parent body.
+- ``FIXED``: the joint is locked at 0: its child body (inertia, frames and
+  geometry) joins its parent's, where the joint put it at 0, and its own frame
+  becomes a ``FIXED_JOINT`` frame (what ``pin.buildReducedModel`` gives, without
+  its name lookups, which fail where a joint and a link share a name, as URDF
+  allows).
 
-Frames keep their names, placements and types, so closures and meshes
-(attached by link name) find them in the new model. A replaced joint is
+Frames keep their names, placements and types, so closures find them in the
+new model; geometry objects follow their frames. A replaced joint is
 looked up by name, after the other replacements, so the order of the YAML
 lists does not matter. This is the semantics of Gepetto's
 ``example-parallel-robots`` loader for the same keys, written from its
@@ -165,15 +168,26 @@ def replace_joints(
     new = pin.Model()
     new.name = model.name
     new.gravity = model.gravity
-    idmap = {0: 0}  # old joint id -> new joint id carrying its body
+    # old joint id -> new joint id carrying its body, and the old joint's frame in that
+    # joint's frame (identity but below a FIXED joint: the locked joint's placement at 0)
+    idmap = {0: 0}
+    offset = {0: pin.SE3.Identity()}
+    new.appendBodyToJoint(0, model.inertias[0], pin.SE3.Identity())  # the root link's mass
+    neutral = model.createData()
+    pin.forwardKinematics(model, neutral, pin.neutral(model))
     firsts: dict[int, int] = {}  # old joint id of a U joint -> id of its first revolute
     spherical, universal = [], []
     for j in range(1, model.njoints):
         name = model.names[j]
         kind = todo.get(name, "")
-        parent = idmap[int(model.parents[j])]
-        placement = model.jointPlacements[j]
+        old_parent = int(model.parents[j])
+        parent = idmap[old_parent]
+        placement = offset[old_parent] * model.jointPlacements[j]
         lim = _limits(model, j)
+        if kind == "FIXED":  # its body joins the parent's, where the joint puts it at 0
+            idmap[j], offset[j] = parent, offset[old_parent] * neutral.liMi[j]
+            new.appendBodyToJoint(parent, model.inertias[j], offset[j])
+            continue
         if kind == "SPHERICAL":
             jid = _add(new, parent, pin.JointModelSpherical(), placement, name, lim)
             spherical.append(name)
@@ -186,7 +200,7 @@ def replace_joints(
         else:
             jid = _add(new, parent, model.joints[j], placement, name, lim)
         new.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
-        idmap[j] = jid
+        idmap[j], offset[j] = jid, pin.SE3.Identity()
     frame_map = {0: 0}
     for k in range(1, model.nframes):
         f = model.frames[k]
@@ -203,33 +217,23 @@ def replace_joints(
                 False,
             )
             continue
+        kind_f, inertia = f.type, f.inertia
+        if kind_f == pin.FrameType.JOINT and todo.get(model.names[pj]) == "FIXED":
+            # a locked joint's frame, as Pinocchio's URDF parser writes a fixed joint's:
+            # it carries its child body's inertia
+            kind_f, inertia = pin.FrameType.FIXED_JOINT, model.inertias[pj]
         frame_map[k] = new.addFrame(
-            pin.Frame(f.name, idmap[pj], pf, f.placement, f.type, f.inertia), False
+            pin.Frame(f.name, idmap[pj], pf, offset[pj] * f.placement, kind_f, inertia), False
         )
     geoms = []
-    for g in geometry:
+    for g in geometry:  # re-attached through the frame map: names may be shared
         ng = pin.GeometryModel()
         for obj in g.geometryObjects:
-            fname = model.frames[obj.parentFrame].name
             o = obj.copy()
-            o.parentFrame = new.getFrameId(fname, model.frames[obj.parentFrame].type)
+            o.parentFrame = frame_map[int(obj.parentFrame)]
             o.parentJoint = new.frames[o.parentFrame].parentJoint
+            o.placement = offset[int(obj.parentJoint)] * obj.placement
             ng.addGeometryObject(o)
         geoms.append(ng)
-    fixed = [n for n, k in todo.items() if k == "FIXED"]
-    if fixed:
-        lock = [new.getJointId(n) for n in fixed]
-        q0 = pin.neutral(new)
-        try:
-            if geoms:
-                new, geoms = pin.buildReducedModel(new, geoms, lock, q0)
-                geoms = list(geoms)
-            else:
-                new = pin.buildReducedModel(new, lock, q0)
-        except (RuntimeError, ValueError) as exc:
-            raise DescriptionError(
-                f"{where}: joint_type FIXED",
-                f"pinocchio cannot lock {fixed}: {exc} (give links, joints and frames "
-                "distinct names)",
-            ) from None
+    fixed = [n for n, k in todo.items() if k == "FIXED"]  # the YAML's order
     return new, geoms, Replacement(tuple(spherical), tuple(universal), tuple(fixed))

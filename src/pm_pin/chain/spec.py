@@ -23,6 +23,7 @@ otherwise be silently ignored), as is a value of the wrong type.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -49,6 +50,8 @@ class ClosureSpec:
         replace_names, replace_types: ``joint_name``/``joint_type``.
         home: Joint name -> home value [m] or [rad] (``pm_pin.home``); may be empty.
         extras: The other keys under ``pm_pin``, for the client that wrote them.
+        source: The YAML's file (or label) in error messages; None when not known
+            (the loader then names the description).
     """
 
     pairs: tuple[tuple[str, str], ...]
@@ -58,6 +61,74 @@ class ClosureSpec:
     replace_types: tuple[str, ...] = ()
     home: dict[str, float] = field(default_factory=dict)
     extras: dict[str, Any] = field(default_factory=dict)
+    source: str | None = field(default=None, compare=False)
+
+    # the typed extras a client reads: checked here, as the keys above, naming the
+    # file, the key and the value
+    def _extra_at(self, key: str, where: str | None) -> str:
+        label = where or self.source or "closure YAML"
+        return f"{label}: pm_pin.{key}"
+
+    def extra_name(self, key: str, default: str, where: str | None = None) -> str:
+        """``pm_pin.<key>`` as one name (``default`` when absent).
+
+        Raises:
+            DescriptionError: the value is not a string.
+        """
+        value = self.extras.get(key, default)
+        if not isinstance(value, str):
+            raise DescriptionError(
+                self._extra_at(key, where), f"must be a name (a string), got {value!r}"
+            )
+        return value
+
+    def extra_names(
+        self, key: str, default: Sequence[str], count: int | None = None, where: str | None = None
+    ) -> tuple[str, ...]:
+        """``pm_pin.<key>`` as a list of names (``default`` when absent), of ``count`` if given.
+
+        Raises:
+            DescriptionError: not a list of strings, or not ``count`` of them.
+        """
+        value = self.extras.get(key, list(default))
+        if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
+            raise DescriptionError(
+                self._extra_at(key, where), f"must be a list of names, got {value!r}"
+            )
+        if count is not None and len(value) != count:
+            raise DescriptionError(
+                self._extra_at(key, where), f"must list {count} names, got {value!r}"
+            )
+        return tuple(value)
+
+    def extra_numbers(
+        self,
+        key: str,
+        default: Sequence[float],
+        count: int,
+        unit: str,
+        where: str | None = None,
+    ) -> tuple[float, ...]:
+        """``pm_pin.<key>`` as ``count`` finite numbers in ``unit`` (``default`` when absent).
+
+        Raises:
+            DescriptionError: not a list of ``count`` finite numbers (a string or a
+                boolean is not a number).
+        """
+        value = self.extras.get(key, list(default))
+        at = self._extra_at(key, where)
+        if not isinstance(value, list) or len(value) != count:
+            raise DescriptionError(at, f"must list {count} numbers [{unit}], got {value!r}")
+        return tuple(_number(v, f"{at}[{k}]", unit) for k, v in enumerate(value))
+
+
+def _number(value: Any, at: str, unit: str) -> float:
+    """``value`` as a finite float; else a DescriptionError at ``at`` naming the value."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise DescriptionError(at, f"must be a number [{unit}], got {value!r}")
+    if not math.isfinite(value):
+        raise DescriptionError(at, f"must be finite, got {value!r}")
+    return float(value)
 
 
 def _string_list(data: dict[str, Any], key: str, where: str, required: bool) -> list[str]:
@@ -71,13 +142,18 @@ def _string_list(data: dict[str, Any], key: str, where: str, required: bool) -> 
     return list(value)
 
 
-def parse_closure_yaml(text: str, where: str = "closure YAML") -> ClosureSpec:
+def parse_closure_yaml(text: str, where: str | None = None) -> ClosureSpec:
     """Read a closure YAML (module docstring for the keys).
+
+    ``where`` names the YAML (its path) in error messages, here and in the
+    loader's (:attr:`ClosureSpec.source`); default ``"closure YAML"``.
 
     Raises:
         DescriptionError: on invalid YAML, a missing key, a value of the wrong
             type, an unknown closure type or a length mismatch, naming the key.
     """
+    source = where
+    where = "closure YAML" if where is None else where
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -151,13 +227,7 @@ def parse_closure_yaml(text: str, where: str = "closure YAML") -> ClosureSpec:
         )
     home: dict[str, float] = {}
     for key, value in home_raw.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise DescriptionError(
-                f"{where}: pm_pin.home.{key}", f"must be a number [m] or [rad], got {value!r}"
-            )
-        if not math.isfinite(value):
-            raise DescriptionError(f"{where}: pm_pin.home.{key}", f"must be finite, got {value!r}")
-        home[str(key)] = float(value)
+        home[str(key)] = _number(value, f"{where}: pm_pin.home.{key}", "m] or [rad")
     return ClosureSpec(
         pairs=tuple((p[0], p[1]) for p in loops),
         types=tuple(types),
@@ -166,4 +236,5 @@ def parse_closure_yaml(text: str, where: str = "closure YAML") -> ClosureSpec:
         replace_types=tuple(jtypes),
         home=home,
         extras=extras,
+        source=source,
     )

@@ -277,3 +277,32 @@ def check_depth_first(model: pin.Model, where: str = "model") -> None:
             )
     if not model.check(model.createData()):
         raise DescriptionError(where, "pinocchio Model.check failed (inconsistent model)")
+
+
+#: Frame kinds in the order :func:`frame_id` prefers them when several share a name.
+_FRAME_PREFERENCE = (
+    pin.FrameType.BODY,
+    pin.FrameType.FIXED_JOINT,
+    pin.FrameType.OP_FRAME,
+    pin.FrameType.SENSOR,
+    pin.FrameType.JOINT,
+)
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """Id of the frame called ``name`` in ``model``, -1 if there is none.
+
+    URDF lets a joint and a link share a name; Pinocchio then has a ``JOINT`` (or
+    ``FIXED_JOINT``) frame and a ``BODY`` frame of that name, and its
+    ``getFrameId(name)`` refuses. Both sit at the same place on the same joint (a
+    URDF link's frame is its parent joint's frame), so the link's frame is taken:
+    the first match in the order BODY, FIXED_JOINT, OP_FRAME, SENSOR, JOINT.
+    """
+    found: dict[object, int] = {}
+    for k, frame in enumerate(model.frames):
+        if frame.name == name:
+            found.setdefault(frame.type, k)
+    for kind in _FRAME_PREFERENCE:
+        if kind in found:
+            return found[kind]
+    return next(iter(found.values()), -1)

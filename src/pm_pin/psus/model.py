@@ -43,6 +43,7 @@ from pm_pin import validate
 from pm_pin.chain.model import DEFAULT_TOL, ChainModel, FloatArray, IntArray
 from pm_pin.chain.points import origin_index
 from pm_pin.chain.spec import ClosureSpec
+from pm_pin.chain.tree import frame_id
 from pm_pin.errors import (
     ConvergenceError,
     DescriptionError,
@@ -101,7 +102,7 @@ class PsusModel(ChainModel):
     """
 
     def __init__(self, urdf: str, spec: ClosureSpec, where: str = "description", **kwargs: Any):
-        w_yaml = f"{where} (closure YAML)"
+        w_yaml = spec.source if spec.source is not None else f"{where} (closure YAML)"
         if len(spec.pairs) != len(spec.actuated):
             raise DescriptionError(
                 f"{w_yaml}: closed_loop",
@@ -121,9 +122,9 @@ class PsusModel(ChainModel):
         model = self.model
         if not self.euclidean:
             raise DescriptionError(w_yaml, "a 3-PSU/S description has one-DOF joints only")
-        extras = spec.extras
-        platform_joints = tuple(str(s) for s in extras.get("platform_joints", spec.replace_names))
-        platform_frame = str(extras.get("platform_frame", "platform"))
+        # the extras through the chain's checks of the YAML (one strict loader)
+        platform_joints = spec.extra_names("platform_joints", spec.replace_names, 3, w_yaml)
+        platform_frame = spec.extra_name("platform_frame", "platform", w_yaml)
 
         def joint_index(name: str, role: str, kinds: tuple[str, ...]) -> int:
             if not model.existJointName(name):
@@ -137,8 +138,6 @@ class PsusModel(ChainModel):
 
         for n in spec.actuated:
             joint_index(n, "name_mot", ("JointModelP",))
-        if len(platform_joints) != 3:
-            raise DescriptionError(f"{w_yaml}: platform_joints", "expected three joint names")
         kinds = (("JointModelRX",), ("JointModelRY",), ("JointModelRZ",))
         self.idx_platform: IntArray = np.array(
             [
@@ -146,9 +145,9 @@ class PsusModel(ChainModel):
                 for n, k in zip(platform_joints, kinds, strict=True)
             ]
         )
-        if not model.existFrame(platform_frame):
+        self.platform_frame = frame_id(model, platform_frame)
+        if self.platform_frame < 0:
             raise DescriptionError(f"{w_yaml}: platform_frame {platform_frame!r}", "no such frame")
-        self.platform_frame = model.getFrameId(platform_frame)
         if model.frames[self.platform_frame].parentJoint != model.getJointId(platform_joints[2]):
             raise DescriptionError(
                 f"{w_yaml}: platform_frame {platform_frame!r}",
@@ -162,16 +161,9 @@ class PsusModel(ChainModel):
                     f"{w_yaml}: name_mot {n!r}", "the actuated slider must move on a fixed rail"
                 )
         # the slider joints' zero need not be the rail start: travel = value + offset
-        raw = extras.get("travel_at_zero", [0.0] * len(sliders))
-        try:
-            offset = np.array(raw, dtype=float)
-        except (TypeError, ValueError):
-            offset = np.full(0, np.nan)
-        if offset.shape != (len(sliders),) or not np.isfinite(offset).all():
-            raise DescriptionError(
-                f"{w_yaml}: pm_pin.travel_at_zero",
-                f"must list {len(sliders)} finite slider travels [m], got {raw!r}",
-            )
+        offset = np.array(
+            spec.extra_numbers("travel_at_zero", [0.0] * len(sliders), len(sliders), "m", w_yaml)
+        )
         #: Slider travels s_i [m] at the slider joints' zero: s = q[idx_actuated] + travel_offset.
         self.travel_offset: FloatArray = offset
         self._rail_B = np.array([model.jointPlacements[j].translation for j in sliders])

@@ -4,6 +4,8 @@
 
 - ``four_bar``: a planar crank-rocker four-bar, closed as a '6d' weld behind a pin
   (three redundant closure rows), home given in the YAML;
+- ``four_bar_shared``: the same four-bar with every joint named as its child link and a
+  tool on a revolute that the YAML locks (``FIXED``);
 - ``agile_eye``: a 3-RRR spherical wrist with 90 deg links (Gosselin's agile eye),
   two legs closed as '6d' welds behind the platform's revolutes;
 - ``stewart``: a 6-UPS Stewart platform, U joints and the first leg's ball written
@@ -205,6 +207,62 @@ def four_bar() -> tuple[str, str]:
     return urdf, yml
 
 
+def four_bar_shared() -> tuple[str, str]:
+    """The four-bar with every joint named as its child link (URDF allows it), plus a tool.
+
+    The tool hangs from the coupler by a revolute joint ``tool`` that the YAML locks
+    (``FIXED``), as CAD exporters write rigid parts: the loader must rebuild the model
+    with joint and link names shared.
+    """
+    a, b, c, d = (FOUR_BAR[k] for k in "abcd")
+    z = (0, 0, 1)
+    parts = [
+        link(
+            "ground",
+            2.0,
+            (d / 2, 0, -0.01),
+            (0.01, 0.03, 0.04),
+            '<box size="0.5 0.04 0.02"/>',
+            (d / 2, 0, -0.02),
+        ),
+        joint("crank", "revolute", "ground", "crank", axis=z, limit=(-10.0, 10.0)),
+        _bar("crank", a, 0.2),
+        joint("coupler", "revolute", "crank", "coupler", (a, 0, 0.01), axis=z),
+        _bar("coupler", b, 0.5),
+        joint("coupler_tip", "fixed", "coupler", "coupler_tip", (b, 0, 0)),
+        link("coupler_tip"),
+        joint("tool", "revolute", "coupler", "tool", (b / 3, 0.02, 0), (0.3, -0.2, 0.5), (1, 0, 0)),
+        link("tool", 0.3, (0.01, 0.02, 0.03), (2e-4, 3e-4, 4e-4), '<sphere radius="0.02"/>'),
+        joint("rocker", "revolute", "ground", "rocker", (d, 0, 0.01), axis=z),
+        _bar("rocker", c, 0.4),
+        joint("pin", "revolute", "rocker", "pin", (c, 0, 0), axis=z),
+        link("pin", 0.01, inertia=(1e-7, 1e-7, 1e-7)),
+    ]
+    theta = FOUR_BAR["theta_home"]
+    phi, psi = four_bar_angles(theta)
+    urdf = robot(
+        "four_bar_shared",
+        parts,
+        "The four-bar with joints named as their child links, and a tool the YAML locks.",
+    )
+    yml = (
+        "# pm_pin's own four-bar with shared joint and link names (tests/data/own/generate.py):\n"
+        "# the revolute 'tool' is locked by joint_type FIXED.\n"
+        "closed_loop: [['coupler_tip', 'pin']]\n"
+        "type: ['6d']\n"
+        "name_mot: ['crank']\n"
+        "joint_name: ['tool']\n"
+        "joint_type: ['FIXED']\n"
+        "pm_pin:\n"
+        "  home:\n"
+        f"    crank: {_f(theta)}\n"
+        f"    coupler: {_f(phi - theta)}\n"
+        f"    rocker: {_f(psi)}\n"
+        f"    pin: {_f(phi - psi)}\n"
+    )
+    return urdf, yml
+
+
 # --------------------------------------------------------------- agile eye
 #: Per leg: base axis u, intermediate axis w and platform axis v at home (world frame).
 EYE_AXES = [
@@ -391,9 +449,12 @@ def files() -> dict[str, str]:
     fb_urdf, fb_yaml = four_bar()
     eye_urdf, eye_yaml = agile_eye()
     st_urdf, st_ups, st_sps = stewart()
+    sh_urdf, sh_yaml = four_bar_shared()
     return {
         "four_bar/robot.urdf": fb_urdf,
         "four_bar/robot.yaml": fb_yaml,
+        "four_bar_shared/robot.urdf": sh_urdf,
+        "four_bar_shared/robot.yaml": sh_yaml,
         "agile_eye/robot.urdf": eye_urdf,
         "agile_eye/robot.yaml": eye_yaml,
         "stewart/robot.urdf": st_urdf,

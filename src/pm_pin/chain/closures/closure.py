@@ -22,6 +22,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from pm_pin.chain.tree import frame_id
+
 FloatArray = NDArray[np.float64]
 
 
@@ -42,8 +44,8 @@ class Closure(ABC):
 
     def __init__(self, model: pin.Model, frame_a: str, frame_b: str) -> None:
         self.names = (frame_a, frame_b)
-        self.fa = model.getFrameId(frame_a)
-        self.fb = model.getFrameId(frame_b)
+        self.fa = frame_id(model, frame_a)
+        self.fb = frame_id(model, frame_b)
         Fa, Fb = model.frames[self.fa], model.frames[self.fb]
         self.joint_a, self.joint_b = int(Fa.parentJoint), int(Fb.parentJoint)
         self.placement_a, self.placement_b = Fa.placement, Fb.placement
