@@ -6,15 +6,17 @@ Run:  python benchmarks/chain.py [--samples N] [--toolbox-calls K] [--no-toolbox
 Per robot (meshes off), all from the home configuration (assembled on loading):
 
 - FK cold: actuated joints moved by +0.05 rad (+5 mm prismatic) from home, solved from
-  home, warm-start state cleared before each call (the toolbox's protocol below);
+  home by ``cm.fk`` (which keeps no warm start: the toolbox's protocol below);
 - IK cold: the pose of one frame (the body of the last joint, or ``platform_centre``)
-  at that FK solution, solved from home, warm-start state cleared (the toolbox's protocol);
+  at that FK solution, solved from home by ``cm.ik`` (the toolbox's protocol);
 - FK warm: along a path of N samples (each actuator a sine of 0.05 rad / 5 mm, out of
-  phase), each from the previous solution;
-- IK warm: the pose of that frame along the same path, each from the previous solution.
+  phase), each from the previous solution, by a servo (``cm.servo()``: it owns the
+  warm start);
+- IK warm: the pose of that frame along the same path, each from the previous solution,
+  by a servo.
 
 The paper's mechanism: closed-loop FK and IK along a 1 kHz trajectory of the paper's kind
-(targets 67 us and 50 us median), and the floor from the same run: one
+(targets 67 us and 50 us median), by a servo (``cm.servo()``), and the floor from the same run: one
 ``pin.forwardKinematics`` + ``computeJointJacobians`` + ``updateFramePlacement`` +
 ``getFrameJacobian``.
 
@@ -122,7 +124,6 @@ def bench_robot(name: str, samples: int) -> dict[str, object]:
     cold = []
     try:
         for _ in range(20):
-            cm.clear_warm_start()
             t0 = time.perf_counter()
             q = cm.fk(target, home)
             cold.append(time.perf_counter() - t0)
@@ -134,7 +135,6 @@ def bench_robot(name: str, samples: int) -> dict[str, object]:
         p, R = np.array(M.translation), np.array(M.rotation)
         cold = []
         for _ in range(20):
-            cm.clear_warm_start()
             t0 = time.perf_counter()
             cm.ik(frame, p, R, home)
             cold.append(time.perf_counter() - t0)
@@ -147,10 +147,10 @@ def bench_robot(name: str, samples: int) -> dict[str, object]:
     path = qa0 + step * np.sin(theta + phase)
     try:
         Q = cm.fk_path(path[:1])
-        warm, q = [], Q[0]
+        warm, servo = [], cm.servo(Q[0])
         for qa in path:
             t0 = time.perf_counter()
-            q = cm.fk(qa, q)
+            servo.fk(qa)
             warm.append(time.perf_counter() - t0)
         out["fk_warm_us"] = _median_us(warm)
         Q = cm.fk_path(path)
@@ -161,10 +161,10 @@ def bench_robot(name: str, samples: int) -> dict[str, object]:
             cm.residual(qk)
             M = pin.updateFramePlacement(cm.model, cm.data, fid)
             poses.append((np.array(M.translation), np.array(M.rotation)))
-        iks, q = [], Q[0]
+        iks, servo = [], cm.servo(Q[0])
         for p, R in poses:
             t0 = time.perf_counter()
-            q = cm.ik(frame, p, R, q)
+            servo.ik(frame, p, R)
             iks.append(time.perf_counter() - t0)
         out["ik_frame"] = frame
         out["ik_warm_us"] = _median_us(iks)
@@ -185,15 +185,15 @@ def bench_mechanism(samples: int, repeats: int = 3) -> dict[str, float]:
     q_start = cm.fk(S[0])
     fk, ik = [], []
     for _ in range(repeats):
-        q = q_start
+        servo = cm.servo(q_start)
         for s in S:
             t0 = time.perf_counter()
-            q = cm.fk(s, q)
+            servo.fk(s)
             fk.append(time.perf_counter() - t0)
-        q = q_start
+        servo = cm.servo(q_start)
         for Rn in R:
             t0 = time.perf_counter()
-            q = cm.ik(Rn, q)
+            servo.ik(Rn)
             ik.append(time.perf_counter() - t0)
     m, d, fid = cm.model, cm.data, cm.platform_frame
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

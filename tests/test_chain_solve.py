@@ -215,7 +215,8 @@ def test_a_warm_started_fk_path_reuses_its_step_operator() -> None:
     """Along a smooth path each FK needs the mode check's Jacobian and few others."""
     cm = _chain("stewart (3d, balls)")
     path = np.linspace(0.0, 0.02, 50)[:, None] * np.array([1.0, -1.0, 0.5, 0.2, -0.3, 0.8])
-    q = cm.fk(path[0])
+    servo = cm.servo()
+    q = servo.fk(path[0])
     calls = {"jac": 0}
     jac = cm._jac
 
@@ -226,11 +227,10 @@ def test_a_warm_started_fk_path_reuses_its_step_operator() -> None:
     cm._jac = counting
     try:
         for qa in path[1:]:
-            q = cm.fk(qa, q)
+            q = servo.fk(qa)
     finally:
         del cm._jac
     assert calls["jac"] <= 1.3 * (len(path) - 1)
-    cm.clear_warm_start()
     calls["jac"] = 0
     cm._jac = counting
     try:
@@ -248,7 +248,8 @@ def test_fk_path_mode_is_det_gp_with_few_determinants(monkeypatch) -> None:
 
     cm = _chain("stewart (3d, balls)")
     path = np.linspace(0.0, 0.02, 50)[:, None] * np.array([1.0, -1.0, 0.5, 0.2, -0.3, 0.8])
-    q = cm.fk(path[0])
+    servo = cm.servo()
+    q = servo.fk(path[0])
     dets = {"n": 0}
     det = solve._det
 
@@ -259,8 +260,8 @@ def test_fk_path_mode_is_det_gp_with_few_determinants(monkeypatch) -> None:
     monkeypatch.setattr(solve, "_det", counting)
     signs = []
     for qa in path[1:]:
-        q = cm.fk(qa, q)
-        signs.append(cm.assembly_sign(q))  # the sign the FK left for its solution
+        q = servo.fk(qa)
+        signs.append(cm.assembly_sign(q, servo.warm))  # the sign the FK left for its solution
         Gp = cm.constraint_jacobian(q)[:, cm.idx_passive]
         assert signs[-1] == int(np.sign(np.linalg.det(Gp))) != 0
     assert dets["n"] <= 2  # certified, not computed
@@ -272,9 +273,9 @@ def test_fk_path_mode_is_det_gp_with_few_determinants(monkeypatch) -> None:
     )
     home = np.array(five.q_home)
     path = five.actuated(home) + np.linspace(0.0, 0.05, 30)[:, None]
-    q = five.fk(path[0], home)
+    servo = five.servo(home)
     for qa in path:
-        q = five.fk(qa, q)
+        q = servo.fk(qa)
     other = home.copy()
     other[five.idx_passive] = np.random.default_rng(2).uniform(-3.0, 3.0, len(five.idx_passive))
     crossed = five.fk(path[-1], other, keep_mode=False)
@@ -285,9 +286,9 @@ def test_fk_path_mode_is_det_gp_with_few_determinants(monkeypatch) -> None:
     assert five.assembly_sign(q_other) == int(np.sign(np.linalg.det(Gp)))
     # the certificate itself: the operator of one mode does not certify the other's G_p
     for qa in path[::-1]:
-        q = five.fk(qa, q)
+        q = servo.fk(qa)
     Gp = five.constraint_jacobian(crossed)[:, five.idx_passive]  # leaves its kinematics in data
-    sign = five._sign_after_solve(crossed)  # as right after a solve
+    sign = five._sign_after_solve(crossed, servo.warm)  # as right after a solve
     assert sign == int(np.sign(np.linalg.det(Gp))) == -five.assembly_sign(q)
 
 

@@ -12,7 +12,8 @@ Modules: :mod:`~pm_pin.chain.spec` (closure YAML), :mod:`~pm_pin.chain.tree`
 :mod:`~pm_pin.chain.closures` ('3d', '6d'), :mod:`~pm_pin.chain.model`
 (:class:`ChainModel`), :mod:`~pm_pin.chain.home` (home and independent rows),
 :mod:`~pm_pin.chain.solve` (projection, assembly, FK), :mod:`~pm_pin.chain.ik`
-(IK of a frame pose), :mod:`~pm_pin.chain.mobility`,
+(IK of a frame pose), :mod:`~pm_pin.chain.servo` (FK/IK warm-started from the last
+solution, state the caller owns), :mod:`~pm_pin.chain.mobility`,
 :mod:`~pm_pin.chain.dynamics`, :mod:`~pm_pin.chain.scene`.
 """
 
@@ -23,6 +24,8 @@ from pm_pin.chain.ik import PoseTask
 from pm_pin.chain.mobility import count_joints, format_mobility_table, mobility_report
 from pm_pin.chain.model import ChainModel, ChainSingularity
 from pm_pin.chain.replace import Replacement, replace_joints
+from pm_pin.chain.servo import ChainServo
+from pm_pin.chain.solve import WarmStart
 from pm_pin.chain.spec import ClosureSpec, parse_closure_yaml
 from pm_pin.chain.tree import UrdfTree, check_depth_first, check_urdf_tree
 
@@ -30,6 +33,7 @@ __all__ = [
     "CLOSURE_KINDS",
     "ChainDynamics",
     "ChainModel",
+    "ChainServo",
     "ChainSingularity",
     "Closure",
     "ClosureSpec",
@@ -40,6 +44,7 @@ __all__ = [
     "Replacement",
     "SimulationResult",
     "UrdfTree",
+    "WarmStart",
     "check_depth_first",
     "check_urdf_tree",
     "count_joints",

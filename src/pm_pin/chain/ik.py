@@ -2,8 +2,9 @@
 
 The closures c(q) = 0 and the task e(q) = 0 (:class:`PoseTask`: a frame at a
 target position and/or orientation) are solved together for every
-coordinate, with the solver of :mod:`pm_pin.chain.solve` (warm-started from
-call to call like FK). The working mode is the sign of det [G; J_task] where
+coordinate, with the solver of :mod:`pm_pin.chain.solve` (warm-started across
+calls only through a :class:`~pm_pin.chain.solve.WarmStart` the caller
+passes, like FK). The working mode is the sign of det [G; J_task] where
 that system is square; a solution in another mode than the guess's is
 refused. If Newton from the guess fails or changes mode, the target is
 approached in 2, 4, ... 16 steps (the position along the line, the
@@ -12,13 +13,11 @@ orientation along the geodesic).
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from pm_pin.chain.solve import DEFAULT_TOL, ChainSolvers, _operator
+from pm_pin.chain.solve import DEFAULT_TOL, ChainSolvers, WarmStart, _operator
 from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.validate import finite_array, rotations
 
@@ -75,8 +74,6 @@ class PoseTask:
 class ChainIK(ChainSolvers):
     """The IK of :class:`~pm_pin.chain.model.ChainModel` (a mixin; module docstring)."""
 
-    _ik_mode_cache: tuple[bytes, Any, int] | None
-
     def pose_task(
         self,
         frame: str,
@@ -113,6 +110,7 @@ class ChainIK(ChainSolvers):
         max_iter: int = 50,
         keep_mode: bool = True,
         check: bool = True,
+        warm: WarmStart | None = None,
     ) -> FloatArray:
         """Closed-loop inverse kinematics: a frame's target pose -> full q.
 
@@ -124,6 +122,8 @@ class ChainIK(ChainSolvers):
         target is approached in 2, 4, ... steps (position along the line,
         orientation along the geodesic). ``check=False`` skips the checks of
         the targets (see :meth:`pose_task`), not of the frame or the guess.
+        ``warm``: a warm start the caller owns (:class:`~pm_pin.chain.solve.WarmStart`,
+        as a servo passes it); without it the answer depends on the arguments only.
 
         Returns:
             q, (nq,); ``actuated(q)`` gives the actuated joint values.
@@ -136,6 +136,9 @@ class ChainIK(ChainSolvers):
         goal = self.pose_task(frame, position, rotation, check)
         q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
         what = f"closed-loop IK of frame {frame!r}"
+        if warm is None:
+            warm = WarmStart()
+        state = warm
 
         def mode_solved(q: FloatArray) -> int:
             """Working mode at q, its kinematics in data; seeds the next solve's operator."""
@@ -150,12 +153,14 @@ class ChainIK(ChainSolvers):
                     else G[np.concatenate([rows, self.n_constraints + np.arange(goal.rows)])]
                 )
                 P = _operator(sel, self.nv, False)
-                self._operator_cache = (None, (False, goal.key), P, sel, None)
-            self._ik_mode_cache = (q.tobytes(), goal.key, sign)
+                state.operator = (None, (False, goal.key), P, sel, None)
+            # the sign does not depend on the target: the rotation rows are Jlog3(R_err) J,
+            # and det Jlog3 > 0 at every rotation angle below 2 pi; so (q, key) decide it
+            state.ik_mode = (q.tobytes(), goal.key, sign)
             return sign
 
         def mode(q: FloatArray) -> int:
-            cached = self._ik_mode_cache
+            cached = state.ik_mode
             if cached is not None and cached[0] == q.tobytes() and cached[1] == goal.key:
                 return cached[2]
             self._res(q)
@@ -164,7 +169,7 @@ class ChainIK(ChainSolvers):
         if keep_mode:  # the usual case first, without the continuation's machinery
             ref = mode(q0)
             try:
-                q = self.solve(q0, None, tol, max_iter, what, goal)[0]
+                q = self.solve(q0, None, tol, max_iter, what, goal, warm=state)[0]
                 if mode_solved(q) == ref:
                     return q
             except ConvergenceError:
@@ -190,6 +195,7 @@ class ChainIK(ChainSolvers):
             tol,
             max_iter,
             what,
+            state,
             keep=mode if keep_mode else None,
             keep_solved=mode_solved if keep_mode else None,
             task=task_at,

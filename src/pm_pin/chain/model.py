@@ -46,7 +46,10 @@ model the coupling, and the chain would be wrong without it.
 
 **Solvers**: :mod:`pm_pin.chain.solve` (projection, assembly, closed-loop
 FK keeping the assembly mode) and :mod:`pm_pin.chain.ik` (IK of a frame's
-pose); they carry a warm start from call to call (``clear_warm_start``).
+pose). The model keeps no state between calls that could change an answer:
+the same call gives the same answer whatever ran before. A warm start across
+calls is the caller's (:meth:`ChainModel.servo`, a
+:class:`~pm_pin.chain.servo.ChainServo` holding its last q).
 Joint limits are not enforced by the solvers: :meth:`ChainModel.check_limits`
 checks a solution. One ``pin.Data`` is shared by all methods: a model is not
 thread-safe.
@@ -70,13 +73,8 @@ from pm_pin.chain.home import HOME_TOL, did_you_mean, find_home, independent_row
 from pm_pin.chain.ik import ChainIK
 from pm_pin.chain.points import PointKernel, point_kernel
 from pm_pin.chain.replace import Replacement
-from pm_pin.chain.solve import (
-    DEFAULT_TOL,
-    MAX_STEP,
-    RANK_RTOL,
-    LastSolution,
-    OperatorCache,
-)
+from pm_pin.chain.servo import ChainServo
+from pm_pin.chain.solve import DEFAULT_TOL, MAX_STEP, RANK_RTOL
 from pm_pin.chain.spec import ClosureSpec, parse_closure_yaml
 from pm_pin.chain.tree import check_depth_first, check_urdf_tree, frame_id
 from pm_pin.errors import (
@@ -335,12 +333,6 @@ class ChainModel(ChainIK):
         self._solver_rows: IntArray | None = (
             np.zeros(0, dtype=np.intp) if self.n_constraints else None
         )
-        self._sign_cache: tuple[bytes, int] | None = None
-        self._operator_cache: OperatorCache | None = None
-        self._last_solution: LastSolution | None = None
-        # the operator ~ G_p^-1 made after an FK solve, the sign of its determinant, I
-        self._signed_operator: tuple[FloatArray, int, FloatArray] | None = None
-        self._ik_mode_cache: tuple[bytes, Any, int] | None = None
 
     def _load_home(self, where: str) -> None:
         q, self.home_source = find_home(self, where, ChainModel)
@@ -351,7 +343,6 @@ class ChainModel(ChainIK):
         rows, rank = rows_on_manifold(self)
         self.independent_rows: IntArray = rows
         self.redundant_rows = self.n_constraints - len(rows)
-        self._operator_cache = None  # made for the rows used so far
         if len(rows) == self.n_constraints:
             self._solver_rows = None  # all independent: the plain square/normal-equation steps
         elif len(rows) == rank:
@@ -363,19 +354,13 @@ class ChainModel(ChainIK):
         """Per closure, the frame ids (a, b)."""
         return [(c.fa, c.fb) for c in self.closures]
 
-    def clear_warm_start(self) -> None:
-        """Forget what the solvers carry from call to call.
+    def servo(self, q: ArrayLike | None = None) -> ChainServo:
+        """A servo on this model: FK and IK each from its last solution (default start: home).
 
-        That is the last step operator (and the Jacobian it was made from),
-        the last solution's residual and the working modes of the last
-        solutions: the next solve starts cold. Results do not depend on it,
-        only the time they take.
+        It owns the warm start (:class:`~pm_pin.chain.servo.ChainServo`); the model
+        keeps none, so its own ``fk``/``ik`` answers depend on their arguments only.
         """
-        self._operator_cache = None
-        self._last_solution = None
-        self._signed_operator = None
-        self._sign_cache = None
-        self._ik_mode_cache = None
+        return ChainServo(self, q)
 
     # ------------------------------------------------------------ constructors
     @classmethod

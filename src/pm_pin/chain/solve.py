@@ -25,15 +25,26 @@ Both keep the working mode of the guess (the sign of the determinant of the squa
 which changes only through a singularity) and approach the target in 2, 4,
 ... 16 equal steps if Newton from the guess fails or changes mode.
 
-**Warm starts** (a path, each sample from the last solution): the step
-operator of the last solve is reused (chord steps); the first step of the
-next sample is taken from a predicted residual instead of an evaluated one
-(the linear model at the last solution, plus the second-order term it missed
-at the sample before when the Jacobian there is known); after an FK solve
-the mode's determinant is certified from the last operator when
-|I - G_p X| <= 1/2 rather than recomputed (:meth:`ChainSolvers._sign_after_solve`).
-They change the time a solve takes, not what it accepts: every solution is
-checked on its evaluated residual, and its mode on its own Jacobian.
+**Warm starts** (a path, each sample from the last solution) live in a
+:class:`WarmStart` that the caller owns and passes (``warm=``; a servo,
+:class:`~pm_pin.chain.servo.ChainServo`, holds one with its last q), or that
+one call makes for itself: the model keeps nothing from call to call, so
+the same call with the same arguments gives the same answer bit for bit,
+whatever ran before. With one, the step operator of the last solve is reused
+(chord steps); the first step of the next sample is taken from a predicted
+residual instead of an evaluated one (the linear model at the last solution,
+plus the second-order term it missed at the sample before when the Jacobian
+there is known); after an FK solve the mode's determinant is certified from
+the last operator when |I - G_p X| <= 1/2 rather than recomputed
+(:meth:`ChainSolvers._sign_after_solve`). They change the time a solve takes
+and the last bits of its answer (within the tolerance), not what it accepts:
+every solution is checked on its evaluated residual, and its mode on its own
+Jacobian.
+
+**Chains without an assembly sign** (idle DOF: G_p is wide, so det G_p says
+nothing): FK follows the straight path in actuated space from the guess's own
+actuated values to the target (:meth:`ChainSolvers._track`), so the mode is
+the guess's branch continued, and a path that meets a singularity is refused.
 """
 
 from __future__ import annotations
@@ -74,6 +85,48 @@ CHORD_CONTRACTION = 1e-2
 NEAR_SINGULAR = 1e-2
 #: Step counts tried by the continuation when Newton from the guess fails.
 CONTINUATION_STEPS = (2, 4, 8, 16)
+#: Path tracking of FK without an assembly sign (:meth:`ChainSolvers._track`): corrector
+#: iteration cap, largest correction relative to the predicted move [-], smallest step
+#: (fraction of the path) before the path is refused as meeting a singularity.
+TRACK_ITER = 12
+#: Tolerance on |c| of the tracked path's intermediate points [m or rad].
+TRACK_TOL = 1e-9
+TRACK_CORRECTION = 0.5
+TRACK_MIN_STEP = 1e-6
+
+
+class TrackingError(ConvergenceError):
+    """The tracked FK path meets a singularity (:meth:`ChainSolvers._track`)."""
+
+
+class WarmStart:
+    """What a solve hands on to the next one: it speeds the next up, nothing else.
+
+    A model keeps none of this: each call of :meth:`ChainSolvers.fk`,
+    :meth:`~pm_pin.chain.ik.ChainIK.ik` or :meth:`ChainSolvers.solve` makes its own
+    unless given one, so the same call returns the same answer whatever ran
+    before; a caller that wants a warm start across calls owns one
+    (:class:`~pm_pin.chain.servo.ChainServo`). Its answers then depend on its
+    history within the solver tolerance (and keep the assembly mode), no more.
+
+    Attributes:
+        operator: The last step operator (:data:`OperatorCache`), or None.
+        last: The last solution of the closures alone (:data:`LastSolution`), or None.
+        signed: The operator ~ G_p^-1 made after an FK solve, the sign of its
+            determinant and I, or None.
+        sign: (q bytes, assembly sign) at the last solution, or None.
+        ik_mode: (q bytes, task key, working-mode sign) at the last IK solution.
+    """
+
+    __slots__ = ("ik_mode", "last", "operator", "sign", "signed")
+
+    def __init__(self) -> None:
+        self.operator: OperatorCache | None = None
+        self.last: LastSolution | None = None
+        self.signed: tuple[FloatArray, int, FloatArray] | None = None
+        self.sign: tuple[bytes, int] | None = None
+        self.ik_mode: tuple[bytes, Any, int] | None = None
+
 
 try:  # numpy's gufuncs behind linalg.solve/inv, without their per-call wrapper (2-3x faster)
     from numpy.linalg import _umath_linalg
@@ -140,11 +193,6 @@ class ChainSolvers:
     idx_passive: IntArray
     q_home: FloatArray
     _solver_rows: IntArray | None
-    _sign_cache: tuple[bytes, int] | None
-    _operator_cache: OperatorCache | None
-    _last_solution: LastSolution | None
-    _signed_operator: tuple[FloatArray, int, FloatArray] | None
-    _ik_mode_cache: tuple[bytes, Any, int] | None
     last_iterate: FloatArray
 
     def _res(self, q: FloatArray) -> FloatArray:  # pragma: no cover - the model's
@@ -175,6 +223,7 @@ class ChainSolvers:
         what: str = "closure projection",
         task: Any = None,
         anchor: FloatArray | None = None,
+        warm: WarmStart | None = None,
     ) -> tuple[FloatArray, int]:
         """Move the ``free`` coordinates of ``q0`` until the closures (and ``task``) hold.
 
@@ -207,6 +256,8 @@ class ChainSolvers:
                 ``residual()``, ``jacobian()``, ``rows`` and ``key``).
             anchor: The configuration ``q0`` was made from, (nq,) (see above;
                 ignored unless it is the last solution, with no task).
+            warm: What earlier solves handed on (:class:`WarmStart`), updated here;
+                default: none (a fresh one, dropped on return).
 
         Returns:
             (q, iterations); the kinematics of q are left in ``data``.
@@ -216,6 +267,8 @@ class ChainSolvers:
                 itself is left in ``last_iterate``, its kinematics in ``data``).
         """
         q = q0.copy() if type(q0) is np.ndarray and q0.dtype == np.float64 else np.array(q0, float)
+        if warm is None:
+            warm = WarmStart()
         if free is None or (type(free) is np.ndarray and free.dtype == np.intp):
             idx = free  # None, or the solvers' own index arrays: as np.asarray would give
         else:
@@ -233,14 +286,14 @@ class ChainSolvers:
         P_idx: IntArray | None = None  # the coordinates of P's rows (None: all, in order)
         fresh = False  # P was made at the current q
         G: FloatArray | None = None  # Jacobian at the current q (None: not computed)
-        cache = self._operator_cache
+        cache = warm.operator
         if cache is not None and cache[0] is free and cache[1] == (rank_only, key):
             P, G_old, P_idx = cache[2], cache[3], cache[4]
         limit = CHORD_CONTRACTION**2
         res = self._res
         it = 0
         c: FloatArray | None = None
-        last = self._last_solution
+        last = warm.last
         # the anchor is the last solution: q0 is a path's next sample
         chained = (
             anchor is not None and task is None and last is not None and last[0] == anchor.tobytes()
@@ -298,16 +351,16 @@ class ChainSolvers:
                 q, c, n2, it = q_try, c_try, n2_try, it + 1
             if n2 <= tol2:
                 if P is not None:
-                    self._operator_cache = (free, (rank_only, key), P, G_old, P_idx)
-                self._last_solution = self._solution_record(q, c, task, last, chained)
+                    warm.operator = (free, (rank_only, key), P, G_old, P_idx)
+                warm.last = self._solution_record(q, c, task, last, chained)
                 return q, it
         lam = 0.0
         start = it
         for it in range(start, max_iter + 1):
             if n2 <= tol2:
                 if P is not None:
-                    self._operator_cache = (free, (rank_only, key), P, G_old, P_idx)
-                self._last_solution = self._solution_record(q, c, task, last, chained)
+                    warm.operator = (free, (rank_only, key), P, G_old, P_idx)
+                warm.last = self._solution_record(q, c, task, last, chained)
                 return q, it
             if it == max_iter:
                 break
@@ -370,11 +423,15 @@ class ChainSolvers:
                 lam = 0.0 if lam < 1e-9 else 0.1 * lam
             elif P is not None and not fresh:
                 P = G_old = None  # an old operator failed: retry with the Jacobian here
+                if G is None:  # made at q, not at the step just refused
+                    self._res(q)
+                    if task is not None:
+                        task.residual()
             else:
                 lam = 1e-6 if lam == 0.0 else 10.0 * lam
                 if lam > 1e6:
                     break
-        self._operator_cache = None
+        warm.operator = None
         self._res(q)  # leave the kinematics of the last iterate in data
         self.last_iterate = q
         raise ConvergenceError(f"{what} (|c| in m or rad)", it, math.sqrt(n2), tol)
@@ -476,47 +533,48 @@ class ChainSolvers:
         det = float(_det(M))
         return 1 if det > 0.0 else -1 if det < 0.0 else 0
 
-    def assembly_sign(self, q: ArrayLike) -> int:
+    def assembly_sign(self, q: ArrayLike, warm: WarmStart | None = None) -> int:
         """Sign of det G_p at q (0 where G_p is not square): the assembly mode indicator.
 
         It changes only through a singularity of the passive block (the chain
         can move with the actuators locked), so a continuation that keeps it
-        stays in one assembly mode.
+        stays in one assembly mode. ``warm``: a warm start that may know it
+        (the sign at its last solution).
         """
         qv = np.asarray(q, dtype=float)
-        cached = self._sign_cache
+        cached = None if warm is None else warm.sign
         if cached is not None and cached[0] == qv.tobytes():  # the last solution: known
             return cached[1]
         self._res(qv)
-        sign = self._mode_sign(self._jac(), self.idx_passive)
-        self._sign_cache = (qv.tobytes(), sign)
-        return sign
+        if warm is not None:  # the Jacobian made here also gives the next solve its operator
+            return self._sign_after_solve(qv, warm)
+        return self._mode_sign(self._jac(), self.idx_passive)
 
-    def _sign_after_solve(self, q: FloatArray) -> int:
+    def _sign_after_solve(self, q: FloatArray, warm: WarmStart) -> int:
         """assembly_sign(q) right after a solve of the passive coordinates left q in ``data``.
 
         The Jacobian made for the sign also gives the next solve of the same
         set its first step operator P ~ G_p^-1 (kept with the sign of its
-        determinant). When the operator X the solve used is such a one, of
-        sign sigma, and E = I - G_p X has |E|_F <= 1/2, no determinant or
-        inverse is computed: I - t E is invertible for every t in [0, 1]
-        (|E|_2 <= |E|_F < 1), so det(G_p X) = det(I - E) > 0 and det G_p has
-        the sign sigma; P = X (I + E) (I + E^2) (two Newton-Schulz steps,
-        G_p P = I - E^4) keeps it, det(I + E) det(I + E^2) > 0. Otherwise
-        det G_p and P = G_p^-1 are computed.
+        determinant, in ``warm``). When the operator X the solve used is such
+        a one, of sign sigma, and E = I - G_p X has |E|_F <= 1/2, no
+        determinant or inverse is computed: I - t E is invertible for every t
+        in [0, 1] (|E|_2 <= |E|_F < 1), so det(G_p X) = det(I - E) > 0 and
+        det G_p has the sign sigma; P = X (I + E) (I + E^2) (two Newton-Schulz
+        steps, G_p P = I - E^4) keeps it, det(I + E) det(I + E^2) > 0.
+        Otherwise det G_p and P = G_p^-1 are computed.
         """
         G = self._jac()
         idx = self.idx_passive
         Gp = G.take(idx, axis=1)
         qb = q.tobytes()
-        last = self._last_solution
+        last = warm.last
         if last is not None and last[0] == qb:  # the next path sample's prediction needs G here
-            self._last_solution = (qb, last[1], G, last[3])
+            warm.last = (qb, last[1], G, last[3])
         rows = self._solver_rows
         if rows is None:
             # made anew after every FK solve: rows on idx, not worth spreading to every one
             n = len(idx)
-            cache, known = self._operator_cache, self._signed_operator
+            cache, known = warm.operator, warm.signed
             if known is not None and cache is not None and cache[2] is known[0] and n == len(Gp):
                 X, sign, eye = known
                 E = eye - Gp.dot(X)
@@ -524,20 +582,20 @@ class ChainSolvers:
                 if e.dot(e) <= 0.25:
                     P = X + X.dot(E)
                     P += P.dot(E.dot(E))  # a second step: G_p P = I - E^4
-                    self._operator_cache = (idx, (False, None), P, G, idx)
-                    self._signed_operator = (P, sign, eye)
-                    self._sign_cache = (qb, sign)
+                    warm.operator = (idx, (False, None), P, G, idx)
+                    warm.signed = (P, sign, eye)
+                    warm.sign = (qb, sign)
                     return sign
             sign = self._mode_sign(Gp, None)
             P = _operator(Gp, n, False)
-            self._operator_cache = (idx, (False, None), P, G, idx)
-            self._signed_operator = (P, sign, np.eye(n)) if sign else None
+            warm.operator = (idx, (False, None), P, G, idx)
+            warm.signed = (P, sign, np.eye(n)) if sign else None
         else:
             sign = self._mode_sign(Gp, None)
             if len(rows):
                 P = _operator(Gp[rows], len(idx), False)
-                self._operator_cache = (idx, (False, None), P, G[rows], idx)
-        self._sign_cache = (qb, sign)
+                warm.operator = (idx, (False, None), P, G[rows], idx)
+        warm.sign = (qb, sign)
         return sign
 
     # ---------------------------------------------------------- continuation
@@ -551,6 +609,7 @@ class ChainSolvers:
         tol: float,
         max_iter: int,
         what: str,
+        warm: WarmStart,
         keep: Callable[[FloatArray], Any] | None = None,
         keep_solved: Callable[[FloatArray], Any] | None = None,
         task: Callable[[FloatArray], Any] | None = None,
@@ -562,14 +621,15 @@ class ChainSolvers:
         ``keep_solved`` computes it right after a solve (reusing the
         kinematics in ``data``; default ``keep``). ``task(value)`` gives the
         task equations for a value of the fixed quantities (IK), when they
-        are not coordinates set by ``set_fixed``.
+        are not coordinates set by ``set_fixed``. ``warm``: the warm start
+        the solves share (the caller's, or one made for this call).
         """
         after = keep if keep_solved is None else keep_solved
         ref = None if keep is None else keep(q0)
         first: ConvergenceError | None = None
         try:  # direct Newton from the guess: the usual, warm-started case
             t = None if task is None else task(target)
-            q = self.solve(set_fixed(q0, target), free, tol, max_iter, what, t, q0)[0]
+            q = self.solve(set_fixed(q0, target), free, tol, max_iter, what, t, q0, warm)[0]
             if after is None:
                 return q
             got = after(q)
@@ -593,7 +653,7 @@ class ChainSolvers:
                     q_prev, q = q, set_fixed(q, value)
                     t = None if task is None else task(value)
                     step_tol = tol if k == n_steps else 1e-6
-                    q, _ = self.solve(q, free, step_tol, max_iter, what, t, q_prev)
+                    q, _ = self.solve(q, free, step_tol, max_iter, what, t, q_prev, warm)
                     if after is not None and after(q) != ref:
                         break
                 else:
@@ -601,6 +661,93 @@ class ChainSolvers:
             except ConvergenceError:
                 pass
         raise first
+
+    def _track(
+        self, q0: FloatArray, target: FloatArray, tol: float, max_iter: int, warm: WarmStart
+    ) -> FloatArray:
+        """FK along the straight actuated path from ``actuated(q0)`` to ``target``, tracked.
+
+        For a chain without an assembly sign at ``q0`` (idle DOF: G_p is wide,
+        or det G_p = 0), this is what says which solution is the guess's mode:
+        the one reached by following the solution branch through q0 as the
+        actuated values move on the segment. Each step predicts with the
+        velocity map (q + V dq_a, V from G at the last point) and corrects with
+        Newton on the passive coordinates (to :data:`TRACK_TOL` on the way, ``tol``
+        at the end); it is accepted only if the corrector converges in
+        :data:`TRACK_ITER` steps (``max_iter`` at the end) and moves q by at most
+        :data:`TRACK_CORRECTION` times the predicted move (no jump to another
+        branch), else the step is halved (doubled after a success). A step
+        below :data:`TRACK_MIN_STEP` of the segment, or a velocity map that
+        cannot be solved, means the path meets a singularity: refused.
+
+        Raises:
+            ConvergenceError: the path meets a singularity (where, and how near).
+        """
+        start = self.actuated(q0)
+        delta = target - start
+        idx = self.idx_passive
+        rows = self._solver_rows
+        q, t, h = q0, 0.0, 1.0
+        while True:
+            h = min(h, 1.0 - t)
+            t_new = 1.0 if t + h >= 1.0 else t + h
+            value = target if t_new == 1.0 else start + delta * t_new
+            self._res(q)
+            G = self._jac()
+            Gr = G if rows is None else G[rows]
+            P = _operator(Gr.take(idx, axis=1), len(idx), False)  # least-norm G_p^+ at q
+            if not np.isfinite(P).all():
+                self._refuse_track(q, t, start, target, "the passive block loses rank", tol)
+            # predictor: the velocity map's move, v_p = -G_p^+ G_a dq_a (module docstring)
+            dqa = value - self.actuated(q)
+            v = np.zeros(self.nv)
+            v[self.idx_actuated] = dqa
+            v[idx] = -P.dot(Gr.take(self.idx_actuated, axis=1).dot(dqa))
+            q_pred = self._with_actuated_fast(self._step(q, None, v), value)
+            warm.operator = (idx, (False, None), P, Gr, idx)  # the corrector's chord steps
+            warm.last = None
+            moved = float(np.linalg.norm(v))
+            last = t_new == 1.0  # the end at the caller's tolerance and cap; steps on the way
+            step_tol, cap = (tol, max(max_iter, TRACK_ITER)) if last else (TRACK_TOL, TRACK_ITER)
+            try:
+                q_new, _ = self.solve(q_pred, idx, step_tol, cap, "FK path tracking", warm=warm)
+                d = q_new - q_pred if self.euclidean else pin.difference(self.model, q_pred, q_new)
+                ok = float(np.linalg.norm(d)) <= TRACK_CORRECTION * moved + 10.0 * tol
+            except ConvergenceError:
+                ok = False
+            if ok:
+                q, t = q_new, t_new
+                if t == 1.0:
+                    return q
+                h *= 2.0
+                continue
+            h *= 0.5
+            if h < TRACK_MIN_STEP:
+                self._refuse_track(q, t, start, target, "the steps shrink to nothing", tol)
+
+    def _refuse_track(
+        self,
+        q: FloatArray,
+        t: float,
+        start: FloatArray,
+        target: FloatArray,
+        why: str,
+        tol: float,
+    ) -> None:
+        """Raise the ConvergenceError of :meth:`_track` at q, fraction t of the path."""
+        at = start + (target - start) * t
+        raise TrackingError(
+            f"closed-loop FK: the straight actuated path from the guess's values "
+            f"{np.round(start, 9).tolist()} to the target {np.round(target, 9).tolist()} meets "
+            f"a singularity at {t:.3g} of the way (actuated {np.round(at, 9).tolist()}): "
+            f"{why} (at the last point tracked {self._passive_conditioning(q)}), so the "
+            "guess's assembly mode cannot be followed to the target (this chain has no "
+            "assembly sign: idle DOF); give a guess nearer the target, or keep_mode=False "
+            "(|c| in m or rad)",
+            0,
+            float(np.linalg.norm(self._res(q))),
+            tol,
+        )
 
     # --------------------------------------------------------------------- FK
     def fk(
@@ -610,6 +757,7 @@ class ChainSolvers:
         tol: float = DEFAULT_TOL,
         max_iter: int = 50,
         keep_mode: bool = True,
+        warm: WarmStart | None = None,
     ) -> FloatArray:
         """Closed-loop forward kinematics: actuated values [m] or [rad] -> full q.
 
@@ -617,25 +765,46 @@ class ChainSolvers:
         coordinates from ``guess`` (default: home), which picks the assembly
         mode; with ``keep_mode`` a solution in another mode (another sign of
         det G_p) is refused. If Newton fails from the guess, the actuated
-        values are approached in 2, 4, ... steps.
+        values are approached in 2, 4, ... steps. Where the chain has no
+        assembly sign at the guess (idle DOF: G_p is not square), the mode is
+        the one reached by tracking the straight actuated path from the
+        guess's own values to ``qa`` (:meth:`_track`).
+
+        The answer depends on the arguments only: a warm start is the
+        ``warm`` argument (a :class:`WarmStart` the caller owns, as
+        :class:`~pm_pin.chain.servo.ChainServo` does), never state kept in
+        the model.
 
         Raises:
             InvalidArgument: ``qa`` of the wrong shape or not finite.
             ConvergenceError: no solution in the guess's assembly mode was found
-                (near a singularity, or beyond the reach of the chain).
+                (near a singularity, or beyond the reach of the chain), or the
+                tracked path meets a singularity.
         """
         target = finite_array(qa, "actuated values", (len(self.idx_actuated),))
         if target.ndim != 1:
             raise InvalidArgument("actuated values", f"must have one dimension, got {target.shape}")
         q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
-        return self._fk_checked(target, q0, tol, max_iter, keep_mode)
+        return self._fk_checked(target, q0, tol, max_iter, keep_mode, warm)
 
     def _fk_checked(
-        self, target: FloatArray, q0: FloatArray, tol: float, max_iter: int, keep_mode: bool
+        self,
+        target: FloatArray,
+        q0: FloatArray,
+        tol: float,
+        max_iter: int,
+        keep_mode: bool,
+        warm: WarmStart | None = None,
     ) -> FloatArray:
         """:meth:`fk` of inputs already checked: ``target`` (n_actuated,) finite, ``q0`` (nq,)
         finite (neither is written to)."""
-        try:
+        if warm is None:
+            warm = WarmStart()
+        rows = self._solver_rows
+        n_rows = len(rows) if rows is not None and len(rows) else self.n_constraints
+        try:  # G_p not square (idle DOF) has no sign anywhere; det G_p = 0 here has none here
+            if keep_mode and (n_rows != len(self.idx_passive) or self.assembly_sign(q0, warm) == 0):
+                return self._track(q0, target, tol, max_iter, warm)
             return self._continuation(
                 q0,
                 target,
@@ -645,9 +814,12 @@ class ChainSolvers:
                 tol,
                 max_iter,
                 "closed-loop FK",
-                keep=self.assembly_sign if keep_mode else None,
-                keep_solved=self._sign_after_solve if keep_mode else None,
+                warm,
+                keep=(lambda q: self.assembly_sign(q, warm)) if keep_mode else None,
+                keep_solved=(lambda q: self._sign_after_solve(q, warm)) if keep_mode else None,
             )
+        except TrackingError:
+            raise
         except ConvergenceError as exc:
             raise ConvergenceError(
                 f"closed-loop FK (|c| in m or rad; at the guess {self._passive_conditioning(q0)})",
@@ -687,9 +859,10 @@ class ChainSolvers:
         QA = finite_array(qa, "actuated values", (len(self.idx_actuated),))
         out = np.empty((len(QA), self.nq))
         q = np.array(self.q_home if guess is None else self.check_configuration(guess, "guess"))
+        warm = WarmStart()  # this path's own: the answer depends on the arguments only
         for n, qa_n in enumerate(QA):
             try:
-                q = self.fk(qa_n, q, keep_mode=keep_mode)
+                q = self.fk(qa_n, q, keep_mode=keep_mode, warm=warm)
             except ConvergenceError as exc:
                 raise ConvergenceError(
                     f"closed-loop FK path, sample {n} of {len(QA)} (actuated "

@@ -298,6 +298,12 @@ def frame_id(model: pin.Model, name: str) -> int:
     URDF link's frame is its parent joint's frame), so the link's frame is taken:
     the first match in the order BODY, FIXED_JOINT, OP_FRAME, SENSOR, JOINT.
     """
+    if not model.existFrame(name):
+        return -1
+    try:  # one frame of that name: Pinocchio's own lookup (the hot path)
+        return int(model.getFrameId(name))
+    except ValueError:
+        pass
     found: dict[object, int] = {}
     for k, frame in enumerate(model.frames):
         if frame.name == name:

@@ -27,7 +27,10 @@ omega = E dq_r/dt, E from the platform frame Jacobian)
 
 **Solvers.** Closed-loop IK fixes the platform angles (from R) and solves the
 closures for the sliders and U joints, keeping each leg's working mode;
-closed-loop FK is the generic one (sliders fixed, the rest solved).
+closed-loop FK is the generic one (sliders fixed, the rest solved). Each
+call depends on its arguments only; a servo loop warm-starts through
+:meth:`~pm_pin.chain.model.ChainModel.servo` (``servo.ik(R)``,
+``servo.fk(s)``), which owns the warm start and its last q.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ from numpy.typing import ArrayLike
 from pm_pin import validate
 from pm_pin.chain.model import DEFAULT_TOL, ChainModel, FloatArray, IntArray
 from pm_pin.chain.points import origin_index
+from pm_pin.chain.solve import WarmStart
 from pm_pin.chain.spec import ClosureSpec
 from pm_pin.chain.tree import frame_id
 from pm_pin.errors import (
@@ -218,6 +222,7 @@ class PsusModel(ChainModel):
         tol: float = DEFAULT_TOL,
         max_iter: int = 50,
         check_limits: bool = True,
+        warm: WarmStart | None = None,
     ) -> FloatArray:
         """Closed-loop inverse kinematics: platform orientation R -> full q.
 
@@ -232,6 +237,8 @@ class PsusModel(ChainModel):
             guess: Starting configuration (its platform angles are ignored).
             check_limits: Raise :class:`UnreachablePose` if a slider ends
                 outside its rail.
+            warm: A warm start the caller owns (a servo's, :meth:`servo`); without
+                it the answer depends on the arguments only.
 
         Returns:
             q, (nq,).
@@ -245,6 +252,8 @@ class PsusModel(ChainModel):
         else:
             target = _angles_xyz(validate.rotation(R, "R"))
         q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
+        if warm is None:
+            warm = WarmStart()
         idx = self.idx_platform
         # the usual case first, without the continuation's machinery: Newton from the guess
         ref = self.leg_branches(q0)
@@ -252,7 +261,7 @@ class PsusModel(ChainModel):
         q[idx] = target
         try:
             free = self.idx_sliders_and_ujoints
-            q = self.solve(q, free, tol, max_iter, "closed-loop IK", anchor=q0)[0]
+            q = self.solve(q, free, tol, max_iter, "closed-loop IK", anchor=q0, warm=warm)[0]
             if self._branches_in_data(q) == ref:
                 if check_limits:
                     self._check_rails(q)
@@ -274,6 +283,7 @@ class PsusModel(ChainModel):
             tol,
             max_iter,
             "closed-loop IK",
+            warm,
             keep=self.leg_branches,
             keep_solved=self._branches_in_data,
         )
@@ -288,10 +298,11 @@ class PsusModel(ChainModel):
         tol: float = DEFAULT_TOL,
         max_iter: int = 50,
         keep_mode: bool = True,
+        warm: WarmStart | None = None,
     ) -> FloatArray:
         """Closed-loop forward kinematics: slider travels s [m] (3,) -> full q.
 
-        See :meth:`pm_pin.chain.model.ChainModel.fk`.
+        See :meth:`pm_pin.chain.model.ChainModel.fk` (``warm`` too).
         """
         if not (type(s) is np.ndarray and s.shape == (3,) and s.dtype == np.float64):
             s = validate.finite_array(s, "s", (3,), "m")
@@ -302,7 +313,7 @@ class PsusModel(ChainModel):
         if l0 <= x0 <= h0 and l1 <= x1 <= h1 and l2 <= x2 <= h2:  # the usual case, in floats
             # (travels within the rails are finite)
             q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
-            return self._fk_checked(s - self.travel_offset, q0, tol, max_iter, keep_mode)
+            return self._fk_checked(s - self.travel_offset, q0, tol, max_iter, keep_mode, warm)
         target = validate.finite_array(s, "s", (3,), "m")  # a NaN or an infinity: refused here
         los, his = self.rail_limits()
         for leg in range(3):
@@ -314,7 +325,7 @@ class PsusModel(ChainModel):
                     f"slider {leg + 1} travel {target[leg] * 1e3:.3f} mm is outside its rail "
                     f"[{lo * 1e3:.3f}, {hi * 1e3:.3f}] mm",
                 )
-        return super().fk(target - self.travel_offset, guess, tol, max_iter, keep_mode)
+        return super().fk(target - self.travel_offset, guess, tol, max_iter, keep_mode, warm)
 
     def leg_branches(self, q: ArrayLike) -> tuple[int, ...]:
         """Working mode of each leg at q: -1 where l_i . u_i > 0 (paper's eq. 6), else +1.
@@ -325,16 +336,13 @@ class PsusModel(ChainModel):
         l_i . u_i = (A_i - B_i) . u_i - s_i. A_i from Pinocchio's kinematics.
         """
         qv = np.asarray(q, dtype=float)
+        # a memo of a function of q alone (the same formula on the same kinematics of q,
+        # whichever call computed it): it saves time, it cannot change an answer
         cached = self._branch_cache
         if cached is not None and cached[0] == qv.tobytes():  # the last solution: known
             return cached[1]
         pin.forwardKinematics(self.model, self.data, qv)
         return self._branches_in_data(qv)
-
-    def clear_warm_start(self) -> None:
-        """See :meth:`pm_pin.chain.model.ChainModel.clear_warm_start` (leg branches too)."""
-        super().clear_warm_start()
-        self._branch_cache = None
 
     def _branches_in_data(self, q: FloatArray) -> tuple[int, ...]:
         """leg_branches(q) from the kinematics of q already in ``data`` (after a solve)."""
@@ -388,8 +396,9 @@ class PsusModel(ChainModel):
         Rs = np.asarray(R, dtype=float)
         out = np.empty((len(Rs), self.nq))
         q = np.array(self.q_home if guess is None else guess, dtype=float)
+        warm = WarmStart()  # this trajectory's own: the answer depends on the arguments only
         for n, Rn in enumerate(Rs):
-            q = self.ik(Rn, q)
+            q = self.ik(Rn, q, warm=warm)
             out[n] = q
         return out
 
