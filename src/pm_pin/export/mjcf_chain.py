@@ -186,7 +186,7 @@ def _axis(joint: Any, short: str) -> FloatArray:
         return np.array([0.0, 1.0, 0.0])
     if short.endswith(("RZ", "PZ", "RUBZ")):
         return np.array([0.0, 0.0, 1.0])
-    return np.array(joint.axis, dtype=float)
+    return np.array(joint.extract().axis, dtype=float)
 
 
 def _name_for(model: Any, j: int) -> str:
