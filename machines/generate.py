@@ -5,7 +5,7 @@
 - ``psus_paper``: the paper's 3-PSU/S (Table 1), its URDF and YAML written by
   :func:`pm_pin.psus.description.write_description`; task A B C;
 - ``kossel_delta``: a linear delta (Kossel type), three vertical carriages on
-  towers at 90, 330 and 210 deg (lineardeltakins' joints 0, 1, 2), each arm
+  towers at 90, 210 and 330 deg (lineardeltakins' joints 0, 1, 2), each arm
   pair as one rod with a universal joint at each end; task X Y Z;
 - ``hexapod``: a Gough-Stewart platform, six UPS legs; task X Y Z A B C;
 - ``five_bar``: a planar five-bar with two rotary steppers; task X Y.
@@ -37,7 +37,7 @@ KOSSEL = {
     "L_mm": 250.0,
     "effector_offset_mm": 30.0,
     "travel_mm": 150.0,
-    "tower_deg": (90.0, 330.0, 210.0),
+    "tower_deg": (90.0, 210.0, 330.0),
 }
 #: Hexapod: base and platform joint radii, home height of the platform frame [mm];
 #: joint angles [deg], leg k from base joint k to platform joint k.
@@ -341,7 +341,7 @@ def kossel() -> dict[str, str]:
             "# Kossel-type linear delta (machines/generate.py). Units in every key: mm, deg, kg.",
             f"# lineardeltakins: R = {_n(p['R_mm'])} mm (delta radius), L = {_n(p['L_mm'])} mm "
             "(arm length); joints 1, 2, 3 here are its joints 0, 1, 2",
-            "# (towers at 90, 330, 210 deg); a carriage's value is its arm joint's height above",
+            "# (towers at 90, 210, 330 deg); a carriage's value is its arm joint's height above",
             "# the plane Z = 0 of the effector's arm joints, as lineardeltakins counts it.",
         ],
         {

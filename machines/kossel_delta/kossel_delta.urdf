@@ -21,11 +21,11 @@
       <geometry><cylinder radius="0.01" length="0.6"/></geometry>
     </visual>
     <visual>
-      <origin xyz="0.1472243186433545 -0.08500000000000006 0.2" rpy="0 0 0"/>
+      <origin xyz="-0.14722431864335456 -0.085 0.2" rpy="0 0 0"/>
       <geometry><cylinder radius="0.01" length="0.6"/></geometry>
     </visual>
     <visual>
-      <origin xyz="-0.14722431864335456 -0.085 0.2" rpy="0 0 0"/>
+      <origin xyz="0.1472243186433545 -0.08500000000000006 0.2" rpy="0 0 0"/>
       <geometry><cylinder radius="0.01" length="0.6"/></geometry>
     </visual>
   </link>
@@ -116,7 +116,7 @@
   <joint name="carriage2" type="prismatic">
     <parent link="frame"/>
     <child link="carriage2_link"/>
-    <origin xyz="0.12990381056766576 -0.07500000000000007 0.2193171219946131" rpy="0 0 0"/>
+    <origin xyz="-0.12990381056766578 -0.07500000000000001 0.2193171219946131" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-0.15" upper="0.15" effort="1000" velocity="10"/>
   </joint>
@@ -135,7 +135,7 @@
     <parent link="carriage2_link"/>
     <child link="arm2_top_cross"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0.5000000000000004 0.8660254037844384 0"/>
+    <axis xyz="0.5000000000000001 -0.8660254037844386 0"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm2_top_cross">
@@ -144,25 +144,25 @@
     <parent link="arm2_top_cross"/>
     <child link="arm2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="-0.7597367965289029 0.43863424398922657 0.48000000000000004"/>
+    <axis xyz="0.7597367965289031 0.4386342439892263 0.48"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm2">
     <inertial>
-      <origin xyz="-0.051961524227066305 0.030000000000000027 -0.10965856099730655" rpy="0 0 0"/>
+      <origin xyz="0.05196152422706631 0.030000000000000006 -0.10965856099730655" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="0.00012932916400000002" ixy="1.5581723054580075e-05" ixz="-5.695564426746018e-05" iyy="0.00014732138799999995" iyz="3.288335654968674e-05" izz="3.611944799999998e-05"/>
+      <inertia ixx="0.000129329164" ixy="-1.558172305458007e-05" ixz="5.695564426746019e-05" iyy="0.00014732138799999998" iyz="3.288335654968671e-05" izz="3.611944799999998e-05"/>
     </inertial>
     <visual>
-      <origin xyz="-0.051961524227066305 0.030000000000000027 -0.10965856099730655" rpy="0 2.640937941185205 2.617993877991494"/>
+      <origin xyz="0.05196152422706631 0.030000000000000006 -0.10965856099730655" rpy="0 2.640937941185205 0.523598775598299"/>
       <geometry><cylinder radius="0.003" length="0.25"/></geometry>
     </visual>
   </link>
   <joint name="arm2_bottom_b" type="revolute">
     <parent link="arm2"/>
     <child link="arm2_bottom_cross"/>
-    <origin xyz="-0.10392304845413261 0.06000000000000005 -0.2193171219946131" rpy="0 0 0"/>
-    <axis xyz="-0.7597367965289029 0.43863424398922657 0.48000000000000004"/>
+    <origin xyz="0.10392304845413262 0.06000000000000001 -0.2193171219946131" rpy="0 0 0"/>
+    <axis xyz="0.7597367965289031 0.4386342439892263 0.48"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm2_bottom_cross">
@@ -171,7 +171,7 @@
     <parent link="arm2_bottom_cross"/>
     <child link="arm2_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0.5000000000000004 0.8660254037844384 0"/>
+    <axis xyz="0.5000000000000001 -0.8660254037844386 0"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm2_tip">
@@ -184,7 +184,7 @@
   <joint name="carriage3" type="prismatic">
     <parent link="frame"/>
     <child link="carriage3_link"/>
-    <origin xyz="-0.12990381056766578 -0.07500000000000001 0.2193171219946131" rpy="0 0 0"/>
+    <origin xyz="0.12990381056766576 -0.07500000000000007 0.2193171219946131" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-0.15" upper="0.15" effort="1000" velocity="10"/>
   </joint>
@@ -203,7 +203,7 @@
     <parent link="carriage3_link"/>
     <child link="arm3_top_cross"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0.5000000000000001 -0.8660254037844386 0"/>
+    <axis xyz="0.5000000000000004 0.8660254037844384 0"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm3_top_cross">
@@ -212,25 +212,25 @@
     <parent link="arm3_top_cross"/>
     <child link="arm3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0.7597367965289031 0.4386342439892263 0.48"/>
+    <axis xyz="-0.7597367965289029 0.43863424398922657 0.48000000000000004"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm3">
     <inertial>
-      <origin xyz="0.05196152422706631 0.030000000000000006 -0.10965856099730655" rpy="0 0 0"/>
+      <origin xyz="-0.051961524227066305 0.030000000000000027 -0.10965856099730655" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="0.000129329164" ixy="-1.558172305458007e-05" ixz="5.695564426746019e-05" iyy="0.00014732138799999998" iyz="3.288335654968671e-05" izz="3.611944799999998e-05"/>
+      <inertia ixx="0.00012932916400000002" ixy="1.5581723054580075e-05" ixz="-5.695564426746018e-05" iyy="0.00014732138799999995" iyz="3.288335654968674e-05" izz="3.611944799999998e-05"/>
     </inertial>
     <visual>
-      <origin xyz="0.05196152422706631 0.030000000000000006 -0.10965856099730655" rpy="0 2.640937941185205 0.523598775598299"/>
+      <origin xyz="-0.051961524227066305 0.030000000000000027 -0.10965856099730655" rpy="0 2.640937941185205 2.617993877991494"/>
       <geometry><cylinder radius="0.003" length="0.25"/></geometry>
     </visual>
   </link>
   <joint name="arm3_bottom_b" type="revolute">
     <parent link="arm3"/>
     <child link="arm3_bottom_cross"/>
-    <origin xyz="0.10392304845413262 0.06000000000000001 -0.2193171219946131" rpy="0 0 0"/>
-    <axis xyz="0.7597367965289031 0.4386342439892263 0.48"/>
+    <origin xyz="-0.10392304845413261 0.06000000000000005 -0.2193171219946131" rpy="0 0 0"/>
+    <axis xyz="-0.7597367965289029 0.43863424398922657 0.48000000000000004"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm3_bottom_cross">
@@ -239,7 +239,7 @@
     <parent link="arm3_bottom_cross"/>
     <child link="arm3_tip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="0.5000000000000001 -0.8660254037844386 0"/>
+    <axis xyz="0.5000000000000004 0.8660254037844384 0"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="10"/>
   </joint>
   <link name="arm3_tip">
@@ -252,14 +252,14 @@
   <joint name="effector_joint2_fixed" type="fixed">
     <parent link="effector"/>
     <child link="effector_joint2"/>
-    <origin xyz="0.02598076211353315 -0.015000000000000013 0" rpy="0 0 0"/>
+    <origin xyz="-0.025980762113533156 -0.015000000000000003 0" rpy="0 0 0"/>
   </joint>
   <link name="effector_joint2">
   </link>
   <joint name="effector_joint3_fixed" type="fixed">
     <parent link="effector"/>
     <child link="effector_joint3"/>
-    <origin xyz="-0.025980762113533156 -0.015000000000000003 0" rpy="0 0 0"/>
+    <origin xyz="0.02598076211353315 -0.015000000000000013 0" rpy="0 0 0"/>
   </joint>
   <link name="effector_joint3">
   </link>

@@ -23,6 +23,7 @@ from pm_pin.cli import (
     chain,
     export,
     kinematics,
+    machine,
     paper,
     plan,
     sizing,
@@ -33,7 +34,7 @@ from pm_pin.cli._common import Parser, UsageError
 from pm_pin.errors import PmPinError
 
 #: The command modules, in the order ``pm-pin --help`` lists them.
-COMMANDS = (kinematics, paper, export, sizing, plan, workspace, chain, study, calibrate)
+COMMANDS = (kinematics, paper, export, sizing, plan, workspace, chain, machine, study, calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -288,3 +288,7 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
         help="sweep amplitude of prismatic actuators [mm] (default 20)",
     )
     p.set_defaults(func=_cmd_view)
+
+    from pm_pin.cli.machine import register_chain_export
+
+    register_chain_export(csub)
