@@ -1,0 +1,202 @@
+"""MuJoCo against Pinocchio on every chain pm_pin loads: the actuator efforts of a smooth motion.
+
+Each chain is exported to MJCF from its Pinocchio model (pm_pin.export.mjcf_chain);
+a smooth actuated motion (a sine per actuator, its own phase) is solved by the
+chain's FK, velocities and accelerations come from the chain's velocity map
+(ChainDynamics.motion); MuJoCo's inverse dynamics (its own mass matrix, bias
+forces and equality Jacobian) and Pinocchio's constrained inverse dynamics
+(V^T rnea) must give the same efforts to 1e-6 relative. The two share only the
+state (q, v, a) and the body data the export copied.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from pm_pin.chain import ChainDynamics, ChainModel
+from pm_pin.export.mjcf_chain import (
+    ChainMjcf,
+    chain_mjcf,
+    mujoco_efforts,
+    mujoco_model,
+)
+from pm_pin.machine.model import Machine
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_chain_robots import FILES, NEAR_SINGULAR, load
+
+ROOT = Path(__file__).resolve().parents[1]
+MACHINES = ("psus_paper", "kossel_delta", "hexapod", "five_bar")
+#: Robots of example-parallel-robots the chain loader refuses, so there is nothing to map.
+NOT_LOADED = {
+    "kangaroo_like": "its '6d' closures over-constrain the loops (the chain loader refuses it)",
+    "kangaroo_like_2legs": "its loops do not close even as points (refused by the loader)",
+    "kangaroo_like_2leg": "ships no closure YAML",
+    "disney_robot": "its YAML names a joint the URDF spells differently (refused by the loader)",
+}
+RTOL = 1e-6
+
+
+@cache
+def chain(name: str) -> ChainModel:
+    if name.startswith("machine/"):
+        m = Machine.load(ROOT / "machines" / name[8:] / f"{name[8:]}.toml")
+        return m.cm
+    return load(name)
+
+
+def _smooth_motion(cm: ChainModel, scale: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(q, actuated rates, actuated accelerations) at 9 times of a 1 s sine motion."""
+    na = len(cm.idx_actuated)
+    prismatic = [
+        cm.model.joints[cm.model.getJointId(n)].shortname().startswith("JointModelP")
+        for n in cm.actuated_names
+    ]
+    amp = scale * np.where(prismatic, 0.005, 0.05)
+    phase = np.random.default_rng(1).uniform(0.0, 2.0 * math.pi, na)
+    w = 2.0 * math.pi
+    ts = np.linspace(0.0, 1.0, 9)
+    qa0 = cm.actuated(cm.q_home)
+    QA = qa0 + amp * (np.sin(w * ts[:, None] + phase) - np.sin(phase))
+    Q = cm.fk_path(QA)
+    return [
+        (q, amp * w * np.cos(w * t + phase), -amp * w * w * np.sin(w * t + phase))
+        for t, q in zip(ts, Q, strict=True)
+    ]
+
+
+def _compare(cm: ChainModel, export: ChainMjcf, scale: float) -> tuple[float, float, float]:
+    """Largest |f_mujoco - f_pinocchio| / max |f_pinocchio|, solve residual, violation."""
+    m, d = mujoco_model(export)
+    dyn = ChainDynamics(cm)
+    worst = fmax = residual = violation = 0.0
+    for q, qd, qdd in _smooth_motion(cm, scale):
+        v, a, V = dyn.motion(q, qd, qdd)
+        f_pin = dyn.efforts(q[None], v[None], a[None], V[None])[0]
+        f_mj, res, vio = mujoco_efforts(export, m, d, cm, q, v, a)
+        worst = max(worst, float(np.max(np.abs(f_mj - f_pin))))
+        fmax = max(fmax, float(np.max(np.abs(f_pin))))
+        residual, violation = max(residual, res), max(violation, vio)
+    return worst / fmax, residual, violation
+
+
+CHAINS = sorted(FILES) + [f"machine/{n}" for n in MACHINES]
+
+
+@pytest.mark.parametrize("name", CHAINS)
+def test_mujoco_efforts_match_pinocchio(name: str) -> None:
+    cm = chain(name)
+    export = chain_mjcf(cm)
+    assert export.notes == (), export.notes  # every body mapped exactly
+    rel, residual, violation = _compare(cm, export, 0.002 if name in NEAR_SINGULAR else 1.0)
+    assert rel < RTOL
+    assert residual < 1e-9  # MuJoCo's dynamics accept the motion where no force acts
+    assert violation < 1e-9  # MuJoCo's own kinematics close the loops at q [m or rad]
+
+
+@pytest.mark.parametrize("name", sorted(NOT_LOADED))
+def test_robots_not_loaded_are_not_mapped(name: str) -> None:
+    pytest.skip(f"{name}: {NOT_LOADED[name]}")
+
+
+@pytest.mark.parametrize("name", ["machine/hexapod", "digit_like", "own/four_bar"])
+def test_a_wrong_inertia_is_seen(name: str) -> None:
+    """One body's mass 1 % off in the MJCF: the efforts no longer agree."""
+    cm = chain(name)
+    export = chain_mjcf(cm)
+    masses = [
+        (m.start(), m.end(), float(m.group(1))) for m in re.finditer(r'mass="([^"]+)"', export.xml)
+    ]
+    start, end, heaviest = max(masses, key=lambda t: t[2])
+    xml = export.xml[:start] + f'mass="{heaviest * 1.01!r}"' + export.xml[end:]
+    wrong = ChainMjcf(xml, export.joints, export.actuated, export.equalities)
+    rel, _, _ = _compare(cm, wrong, 1.0)
+    assert rel > 1e3 * RTOL
+
+
+def test_merged_massless_bodies_keep_their_joints() -> None:
+    """The Stewart's U-joint crosses are massless: merged, every joint is still there."""
+    import mujoco
+
+    cm = chain("machine/hexapod")
+    export = chain_mjcf(cm)
+    m, _ = mujoco_model(export)
+    assert m.njnt == cm.model.njoints - 1
+    assert m.nv == cm.nv
+    assert m.nbody - 1 < cm.model.njoints - 1  # fewer bodies than joints: some merged
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, k) for k in range(m.njnt)}
+    assert names == {str(n) for n in cm.model.names[1:]}
+
+
+def test_cli_exports_load_in_mujoco(tmp_path: Path) -> None:
+    import mujoco
+
+    robot = ROOT / "tests" / "data" / "own" / "stewart"
+    out = tmp_path / "stewart.xml"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pm_pin",
+            "chain",
+            "export",
+            "mjcf",
+            str(robot / "robot.urdf"),
+            str(robot / "robot.yaml"),
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nu == 6 and m.neq == 5
+    out2 = tmp_path / "kossel.xml"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pm_pin",
+            "machine",
+            "export",
+            "mjcf",
+            str(ROOT / "machines" / "kossel_delta" / "kossel_delta.toml"),
+            str(out2),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    m2 = mujoco.MjModel.from_xml_path(str(out2))
+    assert m2.nu == 3 and m2.neq == 2
+    assert mujoco.mj_name2id(m2, mujoco.mjtObj.mjOBJ_SITE, "effector") >= 0
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pm_pin",
+            "chain",
+            "export",
+            "mjcf",
+            "nope.urdf",
+            "nope.yaml",
+            str(tmp_path / "x.xml"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.xml").exists()
