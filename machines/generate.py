@@ -733,7 +733,11 @@ def picture(machine_file: Path, png: Path) -> None:
     ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_xlabel("X [mm]")
     ax.set_ylabel("Y [mm]")
-    ax.set_zlabel("Z [mm]")
+    if float(np.ptp(P[:, 2])) < 1e-6 * half:  # a planar machine: seen from above
+        ax.view_init(elev=90.0, azim=-90.0)
+        ax.set_zticks([])
+    else:
+        ax.set_zlabel("Z [mm]")
     ax.set_title(
         f"{m.name} at home: actuated joints red, closures x, tool frame {m.tool_frame} *",
         fontsize=8,
