@@ -19,12 +19,12 @@
   <link name="ground">
     <inertial>
       <origin xyz="0 0 -0.005" rpy="0 0 0"/>
-      <mass value="13.459783674257"/>
-      <inertia ixx="0.183764577974" ixy="0" ixz="0" iyy="0.183764577974" iyz="0" izz="0.36730482622"/>
+      <mass value="13.459783674256954"/>
+      <inertia ixx="0.1837645779738549" ixy="0" ixz="0" iyy="0.1837645779738549" iyz="0" izz="0.36730482621980554"/>
     </inertial>
     <visual name="ground_visual0">
       <origin xyz="0 0 -0.005" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.2336195996" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.23361959960016154" length="0.01"/></geometry>
       <material name="steel"/>
     </visual>
     <visual name="ground_visual1">
@@ -39,7 +39,7 @@
     </visual>
     <collision name="ground_collision0">
       <origin xyz="0 0 -0.005" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.2336195996" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.23361959960016154" length="0.01"/></geometry>
     </collision>
     <collision name="ground_collision1">
       <origin xyz="0 0 0.145" rpy="0 0 0"/>
@@ -58,8 +58,8 @@
   <link name="strut">
     <inertial>
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
-      <mass value="1.109767604881"/>
-      <inertia ixx="0.003761649777" ixy="0" ixz="0" iyy="0.003761649777" iyz="0" izz="0.000124848856"/>
+      <mass value="1.1097676048805944"/>
+      <inertia ixx="0.0037616497773765157" ixy="0" ixz="0" iyy="0.0037616497773765157" iyz="0" izz="0.00012484885554906686"/>
     </inertial>
     <visual name="strut_visual0">
       <origin xyz="0 0 0.1" rpy="0 0 0"/>
@@ -74,9 +74,9 @@
   <joint name="platform_rx" type="revolute">
     <parent link="strut"/>
     <child link="platform_gimbal_x"/>
-    <origin xyz="0 0 0.2" rpy="0 0 0"/>
+    <origin xyz="0 0 0.19999999999999998" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="platform_gimbal_x">
     <inertial>
@@ -99,7 +99,7 @@
     <child link="platform_gimbal_y"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="platform_gimbal_y">
     <inertial>
@@ -122,13 +122,13 @@
     <child link="platform"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="platform">
     <inertial>
-      <origin xyz="0 0 0.013888888889" rpy="0 0 0"/>
+      <origin xyz="0 0 0.01388888888888889" rpy="0 0 0"/>
       <mass value="1.8"/>
-      <inertia ixx="0.006200069444" ixy="0" ixz="0" iyy="0.006200069444" iyz="0" izz="0.010364583333"/>
+      <inertia ixx="0.0062000694444444455" ixy="0" ixz="0" iyy="0.0062000694444444455" iyz="0" izz="0.010364583333333333"/>
     </inertial>
     <visual name="platform_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -152,9 +152,9 @@
   <joint name="u1_1" type="revolute">
     <parent link="platform"/>
     <child link="ujoint1_cross"/>
-    <origin xyz="-0.095262794416 -0.055 0" rpy="2.948894933767 0 -1.823301253507"/>
+    <origin xyz="-0.09526279441628825 -0.055000000000000014 0" rpy="2.9488949337668244 0 -1.8233012535074038"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="ujoint1_cross">
     <inertial>
@@ -163,12 +163,12 @@
       <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="ujoint1_cross_visual0">
-      <origin xyz="0 0 0" rpy="0 1.570796326795 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.004" length="0.03"/></geometry>
       <material name="joint"/>
     </visual>
     <collision name="ujoint1_cross_collision0">
-      <origin xyz="0 0 0" rpy="0 1.570796326795 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.004" length="0.03"/></geometry>
     </collision>
   </link>
@@ -177,7 +177,7 @@
     <child link="rod1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="rod1">
     <inertial>
@@ -219,9 +219,9 @@
   <joint name="u2_1" type="revolute">
     <parent link="platform"/>
     <child link="ujoint2_cross"/>
-    <origin xyz="0.095262794416 -0.055 0" rpy="2.948894933767 0 0.271093848886"/>
+    <origin xyz="0.09526279441628822 -0.05500000000000005 0" rpy="2.9488949337668244 0 0.27109384888579185"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="ujoint2_cross">
     <inertial>
@@ -230,12 +230,12 @@
       <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="ujoint2_cross_visual0">
-      <origin xyz="0 0 0" rpy="0 1.570796326795 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.004" length="0.03"/></geometry>
       <material name="joint"/>
     </visual>
     <collision name="ujoint2_cross_collision0">
-      <origin xyz="0 0 0" rpy="0 1.570796326795 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.004" length="0.03"/></geometry>
     </collision>
   </link>
@@ -244,7 +244,7 @@
     <child link="rod2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="rod2">
     <inertial>
@@ -286,9 +286,9 @@
   <joint name="u3_1" type="revolute">
     <parent link="platform"/>
     <child link="ujoint3_cross"/>
-    <origin xyz="0 0.11 0" rpy="2.948894933767 0 2.365488951279"/>
+    <origin xyz="0.000000000000000006735557395310442 0.11 0" rpy="2.9488949337668244 0 2.365488951278987"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="ujoint3_cross">
     <inertial>
@@ -297,12 +297,12 @@
       <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="ujoint3_cross_visual0">
-      <origin xyz="0 0 0" rpy="0 1.570796326795 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.004" length="0.03"/></geometry>
       <material name="joint"/>
     </visual>
     <collision name="ujoint3_cross_collision0">
-      <origin xyz="0 0 0" rpy="0 1.570796326795 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.004" length="0.03"/></geometry>
     </collision>
   </link>
@@ -311,7 +311,7 @@
     <child link="rod3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.14159265359" upper="3.14159265359" effort="0" velocity="10"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="rod3">
     <inertial>
@@ -353,36 +353,36 @@
   <joint name="rail1_fixed" type="fixed">
     <parent link="ground"/>
     <child link="rail1"/>
-    <origin xyz="-0.185 -0.1068097998 0" rpy="0.786697735172 0 2.616055787541"/>
+    <origin xyz="-0.185 -0.1068097998000808 0" rpy="0.7866977351717235 0 2.6160557875412884"/>
   </joint>
   <link name="rail1">
     <inertial>
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <mass value="0.229400913689"/>
-      <inertia ixx="0.00087014187" ixy="0" ixz="0" iyy="0.00087014187" iyz="0" izz="0.000015293394"/>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <mass value="0.22940091368900845"/>
+      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="0.000015293394245933897"/>
     </inertial>
     <visual name="rail1_visual0">
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.02 0.212408253416"/></geometry>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.02 0.21240825341574854"/></geometry>
       <material name="aluminium"/>
     </visual>
     <collision name="rail1_collision0">
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.02 0.212408253416"/></geometry>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.02 0.21240825341574854"/></geometry>
     </collision>
   </link>
   <joint name="slider1_joint" type="prismatic">
     <parent link="rail1"/>
     <child link="slider1"/>
-    <origin xyz="0 0 0.106462516084" rpy="0 0 0"/>
+    <origin xyz="0 0 0.10646251608423771" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.106462516084" upper="0.105945737332" effort="214.066444009924" velocity="0.08"/>
+    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.066444009924" velocity="0.08"/>
   </joint>
   <link name="slider1">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000136666667" ixy="0" ixz="0" iyy="0.000136666667" iyz="0" izz="0.000106666667"/>
+      <inertia ixx="0.0001366666666666667" ixy="0" ixz="0" iyy="0.0001366666666666667" iyz="0" izz="0.00010666666666666668"/>
     </inertial>
     <visual name="slider1_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -407,47 +407,47 @@
     </inertial>
     <visual name="slider1_socket_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.018000000000000002" length="0.01"/></geometry>
       <material name="joint"/>
     </visual>
     <collision name="slider1_socket_collision0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.018000000000000002" length="0.01"/></geometry>
     </collision>
   </link>
   <joint name="rail2_fixed" type="fixed">
     <parent link="ground"/>
     <child link="rail2"/>
-    <origin xyz="0.185 -0.1068097998 0" rpy="0.786697735172 0 -1.572734417245"/>
+    <origin xyz="0.18499999999999997 -0.10680979980008087 0" rpy="0.7866977351717233 0 -1.5727344172451032"/>
   </joint>
   <link name="rail2">
     <inertial>
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <mass value="0.229400913689"/>
-      <inertia ixx="0.00087014187" ixy="0" ixz="0" iyy="0.00087014187" iyz="0" izz="0.000015293394"/>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <mass value="0.22940091368900845"/>
+      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="0.000015293394245933897"/>
     </inertial>
     <visual name="rail2_visual0">
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.02 0.212408253416"/></geometry>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.02 0.21240825341574854"/></geometry>
       <material name="aluminium"/>
     </visual>
     <collision name="rail2_collision0">
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.02 0.212408253416"/></geometry>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.02 0.21240825341574854"/></geometry>
     </collision>
   </link>
   <joint name="slider2_joint" type="prismatic">
     <parent link="rail2"/>
     <child link="slider2"/>
-    <origin xyz="0 0 0.106462516084" rpy="0 0 0"/>
+    <origin xyz="0 0 0.10646251608423771" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.106462516084" upper="0.105945737332" effort="214.066444009924" velocity="0.08"/>
+    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.066444009924" velocity="0.08"/>
   </joint>
   <link name="slider2">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000136666667" ixy="0" ixz="0" iyy="0.000136666667" iyz="0" izz="0.000106666667"/>
+      <inertia ixx="0.0001366666666666667" ixy="0" ixz="0" iyy="0.0001366666666666667" iyz="0" izz="0.00010666666666666668"/>
     </inertial>
     <visual name="slider2_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -472,47 +472,47 @@
     </inertial>
     <visual name="slider2_socket_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.018000000000000002" length="0.01"/></geometry>
       <material name="joint"/>
     </visual>
     <collision name="slider2_socket_collision0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.018000000000000002" length="0.01"/></geometry>
     </collision>
   </link>
   <joint name="rail3_fixed" type="fixed">
     <parent link="ground"/>
     <child link="rail3"/>
-    <origin xyz="0 0.2136195996 0" rpy="0.786697735172 0 0.521660685148"/>
+    <origin xyz="0.000000000000000013080427944273852 0.21361959960016155 0" rpy="0.7866977351717235 0 0.5216606851480928"/>
   </joint>
   <link name="rail3">
     <inertial>
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <mass value="0.229400913689"/>
-      <inertia ixx="0.00087014187" ixy="0" ixz="0" iyy="0.00087014187" iyz="0" izz="0.000015293394"/>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <mass value="0.22940091368900845"/>
+      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="0.000015293394245933897"/>
     </inertial>
     <visual name="rail3_visual0">
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.02 0.212408253416"/></geometry>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.02 0.21240825341574854"/></geometry>
       <material name="aluminium"/>
     </visual>
     <collision name="rail3_collision0">
-      <origin xyz="0 0 0.106204126708" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.02 0.212408253416"/></geometry>
+      <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.02 0.21240825341574854"/></geometry>
     </collision>
   </link>
   <joint name="slider3_joint" type="prismatic">
     <parent link="rail3"/>
     <child link="slider3"/>
-    <origin xyz="0 0 0.106462516084" rpy="0 0 0"/>
+    <origin xyz="0 0 0.10646251608423771" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.106462516084" upper="0.105945737332" effort="214.066444009924" velocity="0.08"/>
+    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.066444009924" velocity="0.08"/>
   </joint>
   <link name="slider3">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000136666667" ixy="0" ixz="0" iyy="0.000136666667" iyz="0" izz="0.000106666667"/>
+      <inertia ixx="0.0001366666666666667" ixy="0" ixz="0" iyy="0.0001366666666666667" iyz="0" izz="0.00010666666666666668"/>
     </inertial>
     <visual name="slider3_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -537,12 +537,12 @@
     </inertial>
     <visual name="slider3_socket_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.018000000000000002" length="0.01"/></geometry>
       <material name="joint"/>
     </visual>
     <collision name="slider3_socket_collision0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.01"/></geometry>
+      <geometry><cylinder radius="0.018000000000000002" length="0.01"/></geometry>
     </collision>
   </link>
 </robot>

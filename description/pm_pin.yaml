@@ -13,7 +13,7 @@ pm_pin:
   platform_joints: ['platform_rx', 'platform_ry', 'platform_rz']
   rotation_convention: 'R = Rx(platform_rx) Ry(platform_ry) Rz(platform_rz)'
   actuated_coordinate: 'slider travel s_i = |B_i C_i| [m] = joint value + travel_at_zero'
-  travel_at_zero: [0.106462516084, 0.106462516084, 0.106462516084]
+  travel_at_zero: [0.10646251608423771, 0.10646251608423771, 0.10646251608423771]
   home:
     platform_rx: 0
     platform_ry: 0

@@ -631,16 +631,7 @@ def psus_paper(folder: Path) -> dict[str, str]:
     from pm_pin.psus.params import MechanismParams
 
     params = MechanismParams()
-    # The description writes 12 decimals in m (1e-12 m): enough for a viewer, but it puts
-    # the machine's IK ~4e-10 mm off the closed form. Here it writes every number with
-    # 17 significant digits (its own number format swapped for the call), so the machine
-    # reads the geometry MechanismParams computes.
-    twelve = description._f
-    description._f = _n
-    try:
-        description.write_description(params, folder)
-    finally:
-        description._f = twelve
+    description.write_description(params, folder)
     rails = params.geometry.rail_length
     acts = []
     for i, s0 in enumerate(description.travel_at_zero(params)):

@@ -81,8 +81,8 @@
   <link name="platform_gimbal_x">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="platform_gimbal_x_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -104,8 +104,8 @@
   <link name="platform_gimbal_y">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="platform_gimbal_y_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -159,8 +159,8 @@
   <link name="ujoint1_cross">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="ujoint1_cross_visual0">
       <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
@@ -183,7 +183,7 @@
     <inertial>
       <origin xyz="0 0 0.14" rpy="0 0 0"/>
       <mass value="0.15"/>
-      <inertia ixx="0.00098135" ixy="0" ixz="0" iyy="0.00098135" iyz="0" izz="2.7e-06"/>
+      <inertia ixx="0.00098135" ixy="0" ixz="0" iyy="0.00098135" iyz="0" izz="0.0000027"/>
     </inertial>
     <visual name="rod1_visual0">
       <origin xyz="0 0 0.14" rpy="0 0 0"/>
@@ -203,8 +203,8 @@
   <link name="rod1_ball">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="rod1_ball_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -226,8 +226,8 @@
   <link name="ujoint2_cross">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="ujoint2_cross_visual0">
       <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
@@ -250,7 +250,7 @@
     <inertial>
       <origin xyz="0 0 0.14" rpy="0 0 0"/>
       <mass value="0.15"/>
-      <inertia ixx="0.00098135" ixy="0" ixz="0" iyy="0.00098135" iyz="0" izz="2.7e-06"/>
+      <inertia ixx="0.00098135" ixy="0" ixz="0" iyy="0.00098135" iyz="0" izz="0.0000027"/>
     </inertial>
     <visual name="rod2_visual0">
       <origin xyz="0 0 0.14" rpy="0 0 0"/>
@@ -270,8 +270,8 @@
   <link name="rod2_ball">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="rod2_ball_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -286,15 +286,15 @@
   <joint name="u3_1" type="revolute">
     <parent link="platform"/>
     <child link="ujoint3_cross"/>
-    <origin xyz="6.735557395310442e-18 0.11 0" rpy="2.9488949337668244 0 2.365488951278987"/>
+    <origin xyz="0.000000000000000006735557395310442 0.11 0" rpy="2.9488949337668244 0 2.365488951278987"/>
     <axis xyz="1 0 0"/>
     <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="10"/>
   </joint>
   <link name="ujoint3_cross">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="ujoint3_cross_visual0">
       <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
@@ -317,7 +317,7 @@
     <inertial>
       <origin xyz="0 0 0.14" rpy="0 0 0"/>
       <mass value="0.15"/>
-      <inertia ixx="0.00098135" ixy="0" ixz="0" iyy="0.00098135" iyz="0" izz="2.7e-06"/>
+      <inertia ixx="0.00098135" ixy="0" ixz="0" iyy="0.00098135" iyz="0" izz="0.0000027"/>
     </inertial>
     <visual name="rod3_visual0">
       <origin xyz="0 0 0.14" rpy="0 0 0"/>
@@ -337,8 +337,8 @@
   <link name="rod3_ball">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="rod3_ball_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -359,7 +359,7 @@
     <inertial>
       <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
       <mass value="0.22940091368900845"/>
-      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="1.5293394245933897e-05"/>
+      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="0.000015293394245933897"/>
     </inertial>
     <visual name="rail1_visual0">
       <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
@@ -402,8 +402,8 @@
   <link name="slider1_socket">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="slider1_socket_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -424,7 +424,7 @@
     <inertial>
       <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
       <mass value="0.22940091368900845"/>
-      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="1.5293394245933897e-05"/>
+      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="0.000015293394245933897"/>
     </inertial>
     <visual name="rail2_visual0">
       <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
@@ -467,8 +467,8 @@
   <link name="slider2_socket">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="slider2_socket_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -483,13 +483,13 @@
   <joint name="rail3_fixed" type="fixed">
     <parent link="ground"/>
     <child link="rail3"/>
-    <origin xyz="1.3080427944273852e-17 0.21361959960016155 0" rpy="0.7866977351717235 0 0.5216606851480928"/>
+    <origin xyz="0.000000000000000013080427944273852 0.21361959960016155 0" rpy="0.7866977351717235 0 0.5216606851480928"/>
   </joint>
   <link name="rail3">
     <inertial>
       <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
       <mass value="0.22940091368900845"/>
-      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="1.5293394245933897e-05"/>
+      <inertia ixx="0.0008701418696961588" ixy="0" ixz="0" iyy="0.0008701418696961588" iyz="0" izz="0.000015293394245933897"/>
     </inertial>
     <visual name="rail3_visual0">
       <origin xyz="0 0 0.10620412670787427" rpy="0 0 0"/>
@@ -532,8 +532,8 @@
   <link name="slider3_socket">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1e-09"/>
-      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/>
+      <mass value="0.000000001"/>
+      <inertia ixx="0.000000000001" ixy="0" ixz="0" iyy="0.000000000001" iyz="0" izz="0.000000000001"/>
     </inertial>
     <visual name="slider3_socket_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>

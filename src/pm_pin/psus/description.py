@@ -136,9 +136,10 @@ def closure_frames(i: int) -> tuple[str, str]:
 
 # --------------------------------------------------------------------------- numbers
 def _f(x: float) -> str:
-    """Fixed-point text of ``x`` with 12 decimals, trailing zeros stripped."""
-    s = f"{float(x):.12f}".rstrip("0").rstrip(".")
-    return "0" if s in ("-0", "") else s
+    """Fixed-point text of ``x`` with the fewest digits that read back as ``x`` exactly, so
+    the description holds the geometry :class:`MechanismParams` computes to the last bit."""
+    s = np.format_float_positional(float(x), unique=True, trim="-")
+    return "0" if s in ("0", "-0") else s
 
 
 def _v(v: FloatArray | tuple[float, ...]) -> str:
