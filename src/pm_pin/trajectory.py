@@ -110,8 +110,9 @@ def from_euler_xyz(
 
     Args:
         t: Times [s], ``(N,)``.
-        angles, rates, accelerations: (alpha, beta, gamma) [rad], [rad/s],
-            [rad/s^2], each ``(N, 3)``.
+        angles: (alpha, beta, gamma) [rad], ``(N, 3)``.
+        rates: Their rates [rad/s], ``(N, 3)``.
+        accelerations: Their accelerations [rad/s^2], ``(N, 3)``.
     """
     tt = _times(t)
     q = validate.finite_array(angles, "angles", (3,), "rad")

@@ -241,7 +241,11 @@ def plan_poses(
         rng: Random generator for the candidates and the random comparison
             (default: seeded with 0, so a plan is reproducible).
         candidates: Candidate orientations to draw.
-        box_deg, max_condition, rail_margin: Where candidates may lie
+        box_deg: (lower, upper) X-Y-Z angles of the candidates [deg]
+            (:func:`candidate_poses`).
+        max_condition: Largest type I and type II condition number of a
+            candidate (:func:`candidate_poses`).
+        rail_margin: Smallest distance of a slider from its rail's ends [m]
             (:func:`candidate_poses`).
         sigma_joint: Joint noise expected [m].
         sigma_angle: Orientation noise expected per axis [rad].

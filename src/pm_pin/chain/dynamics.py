@@ -379,8 +379,9 @@ class ChainDynamics:
             v0: Start velocity (default rest), (nv,).
             armature: Extra inertia added to each actuated coordinate for the
                 run [kg] or [kg m^2] (a motor's reflected inertia), (n_actuated,).
-            kp, kd: Baumgarte gains; by default critically damped at
-                omega_b = 2 pi / (20 dt): kp = omega_b^2 [1/s^2], kd = 2 omega_b [1/s].
+            kp: Baumgarte position gain [1/s^2]; by default omega_b^2, critically
+                damped at omega_b = 2 pi / (20 dt).
+            kd: Baumgarte velocity gain [1/s]; by default 2 omega_b.
 
         Semi-implicit Euler: v += dt a, then q = integrate(q, dt v).
         """

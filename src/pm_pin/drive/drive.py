@@ -144,7 +144,8 @@ class Drive:
 
         Args:
             s_cmd: Commanded travel [m] per axis.
-            s, sdot: Actual travel [m] and rate [m/s] per axis.
+            s: Actual travel [m] per axis.
+            sdot: Actual travel rate [m/s] per axis.
         """
         s_cmd, s, sd = (np.asarray(x, dtype=float) for x in (s_cmd, s, sdot))
         screw, motor = self.screw, self.motor

@@ -818,8 +818,10 @@ def write_linuxcnc_config(
             started as ``prog -ini FILE`` for a headless run).
         limits: Limits to write (default :func:`machine_limits` of
             ``params`` and ``drive``).
-        ferror_mm, min_ferror_mm: Following-error limits of every joint at
-            full and zero speed [mm] (``FERROR``, ``MIN_FERROR``).
+        ferror_mm: Following-error limit of every joint at full speed [mm]
+            (``FERROR``).
+        min_ferror_mm: Following-error limit of every joint at zero speed [mm]
+            (``MIN_FERROR``).
 
     Returns:
         The paths written: INI, HAL, .comp, tool table (and parameter file).

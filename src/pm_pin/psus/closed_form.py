@@ -1593,7 +1593,7 @@ class ClosedFormKinematics:
         (up to rounding) from an FFT of g at 16 angles; its 8 complex roots
         from the eigenvalues of the companion matrix. The real assembly modes
         are the roots on the unit circle: each gives theta, then phi, then
-        R = [x_1 x_2 x_1 x x_2] [a_1 a_2 a_1 x a_2]^-1, which is polished by
+        ``R = [x_1 x_2 x_1 x x_2] [a_1 a_2 a_1 x a_2]^-1``, which is polished by
         Newton on the full closure equations and kept if it closes every leg
         to 1e-12 m.
 
