@@ -8,6 +8,7 @@ installed (``pip install 'pm_pin[mujoco]'``).
 from __future__ import annotations
 
 import math
+import os
 import sys
 import xml.etree.ElementTree as ET
 
@@ -29,13 +30,14 @@ needs_mujoco = pytest.mark.skipif(
 )
 
 
-def test_mujoco_present_where_required() -> None:
-    """On CI (PM_PIN_REQUIRE_MUJOCO=1) a missing engine is a failure, not a skip."""
-    import os
+if os.environ.get("PM_PIN_REQUIRE_MUJOCO", "") not in ("", "0"):
+    # CI's guard (.ci/run sets PM_PIN_REQUIRE_MUJOCO=1): there a missing engine is a
+    # failure, not a row of skips. Elsewhere the test does not exist, rather than
+    # showing up as a skip that has nothing to do with the user's machine.
 
-    if os.environ.get("PM_PIN_REQUIRE_MUJOCO", "") in ("", "0"):
-        pytest.skip("PM_PIN_REQUIRE_MUJOCO is not set: the MuJoCo tests may skip")
-    assert HAVE_MUJOCO, "PM_PIN_REQUIRE_MUJOCO is set but mujoco cannot be imported"
+    def test_mujoco_present_where_required() -> None:
+        """PM_PIN_REQUIRE_MUJOCO is set: mujoco must import."""
+        assert HAVE_MUJOCO, "PM_PIN_REQUIRE_MUJOCO is set but mujoco cannot be imported"
 
 
 @pytest.fixture(scope="module")
