@@ -183,6 +183,7 @@ int main(void)
 """
 
 
+@pytest.mark.integration
 def test_c_kinematics_commands_the_as_built_joints(
     tmp_path: Path, rng: np.random.Generator
 ) -> None:

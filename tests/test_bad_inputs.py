@@ -580,6 +580,7 @@ def test_command_line_refuses(
 BIG = ("--samples", "400000")  # big CSVs: staging takes long enough to be caught
 
 
+@pytest.mark.integration
 def test_sigterm_during_reproduce_leaves_no_temp_file(tmp_path: Path) -> None:
     """Stop reproduce while it writes (its big CSVs are being staged): no file, no temp file."""
     out = tmp_path / "out"

@@ -20,6 +20,9 @@ import pytest
 
 from pm_pin.psus import viz
 
+# Chromium renders the exported animation
+pytestmark = pytest.mark.integration
+
 _CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 WIDTH, HEIGHT = 800, 600
 TIMEOUT_S = 60

@@ -27,6 +27,9 @@ from pm_pin.drive import Drive
 from pm_pin.export import linuxcnc as lcnc
 from pm_pin.rotations import rotation_xyz
 
+# real LinuxCNC runs the calibrated machine
+pytestmark = pytest.mark.integration
+
 MDI_MOVES = ["G0 A5 B-3 C4", "G1 A-4 B6 C-2 F600", "G0 A8 B2 C12", "G0 A-6 B-5 C20", "G0 A0 B0 C0"]
 TOL_MM = 1e-6
 

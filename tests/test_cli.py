@@ -94,6 +94,7 @@ def test_bad_input_is_one_line_exit_2(capsys, argv: list[str], needle: str) -> N
     assert "Traceback" not in err
 
 
+@pytest.mark.integration
 def test_reproduce_writes_csv_and_png(tmp_path) -> None:
     out = tmp_path / "rep"
     proc = subprocess.run(
@@ -130,6 +131,7 @@ def test_reproduce_writes_csv_and_png(tmp_path) -> None:
     assert not list(out.glob(".*.tmp"))
 
 
+@pytest.mark.integration
 def test_console_script_installed() -> None:
     from pathlib import Path
 
@@ -223,6 +225,7 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+@pytest.mark.integration
 def test_view_live_serves_and_cleans_up() -> None:
     import os
     import signal
@@ -276,6 +279,7 @@ def test_export_linuxcnc_writes_a_configuration(tmp_path, capsys) -> None:
     assert "kinematicsInverse" in comp and "kinematicsForward" in comp
 
 
+@pytest.mark.integration
 def test_version_and_python_m(capsys) -> None:
     import pm_pin
 

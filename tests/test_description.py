@@ -291,6 +291,7 @@ def test_slider_limits_are_the_drives(urdf: str) -> None:
     assert 0.0 < standstill_force(drive) < ideal
 
 
+@pytest.mark.integration
 def test_export_urdf_writes_the_chosen_drives_limits(tmp_path: Path) -> None:
     import subprocess
     import sys
@@ -313,6 +314,7 @@ def test_export_urdf_writes_the_chosen_drives_limits(tmp_path: Path) -> None:
     assert float(limit.get("effort")) > standstill_force(Drive())
 
 
+@pytest.mark.integration
 def test_the_chain_engine_opens_the_committed_description() -> None:
     """The shipped files as any other robot: ``ChainModel.from_files`` applies the YAML's
     joint replacements (the platform's three hinges -> one ball) and takes ``pm_pin.home``

@@ -10,6 +10,8 @@ import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -60,6 +62,7 @@ class _Links(HTMLParser):
             self.text += data
 
 
+@pytest.mark.integration
 def test_site_builds_strict(tmp_path: Path) -> None:
     site = tmp_path / "site"
     _build_site(site)

@@ -75,6 +75,7 @@ def test_the_exported_machine_would_clip_it_and_says_where(mech: Mechanism, plan
     assert "[JOINT_2] MAX_VELOCITY" in joint and "[JOINT_2] STEPGEN_MAXVEL" in joint
 
 
+@pytest.mark.integration
 def test_linuxcnc_runs_the_plan_on_time(
     tmp_path_factory: pytest.TempPathFactory, mech: Mechanism, plan: Any
 ) -> None:

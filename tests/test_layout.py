@@ -112,6 +112,7 @@ def test_no_import_cycle_inside_a_subpackage() -> None:
             visit(m, [])
 
 
+@pytest.mark.integration
 def test_the_chain_engine_loads_nothing_of_the_mechanism() -> None:
     code = (
         "import sys, pm_pin.chain, pm_pin.chain.mobility, pm_pin.chain.dynamics\n"
@@ -141,6 +142,7 @@ def test_the_chain_engine_loads_nothing_of_the_mechanism() -> None:
         ("pm_pin.mjcf", "write_mjcf"),
     ],
 )
+@pytest.mark.integration
 def test_round_one_paths_still_import(old: str, name: str) -> None:
     code = f"from {old} import {name}; print({name}.__module__)"
     out = subprocess.run(

@@ -49,6 +49,9 @@ from pm_pin.rotations import (
     tilt_torsion,
 )
 
+# real LinuxCNC 2.9 runs the exported machine
+pytestmark = pytest.mark.integration
+
 TOL_MM = 1e-9
 TOL_DEG = 1e-9
 FK_MAX_ITER = ckernel.FK_MAX_ITERATIONS

@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import pytest
 from linuxcnc_harness import GLOBAL_LOCK, MODULES, launch
 from linuxcnc_harness import exclusive as _exclusive
 from linuxcnc_harness import linuxcnc_missing as _linuxcnc_missing
@@ -27,6 +28,9 @@ from linuxcnc_harness import skip_or_fail as _skip_or_fail
 from linuxcnc_harness import stop as _stop
 
 from pm_pin.export import linuxcnc as lcnc
+
+# real LinuxCNC with its AXIS screen on a virtual X display
+pytestmark = pytest.mark.integration
 
 COMP = "pmpinaxis"
 

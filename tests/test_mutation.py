@@ -93,6 +93,7 @@ SMOKE = [
 
 
 @pytest.mark.parametrize(("mutant_id", "test"), SMOKE, ids=[m for m, _ in SMOKE])
+@pytest.mark.slow
 def test_chosen_mutants_are_killed(mutant_id: str, test: str) -> None:
     if "linuxcnc" in test and shutil.which("gcc") is None:
         pytest.skip("the C mutant needs gcc to compile its harness")

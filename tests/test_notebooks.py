@@ -21,6 +21,9 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+# every notebook runs in a real Jupyter kernel
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 

@@ -47,6 +47,7 @@ def grid_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_run_prints_the_counts_and_the_next_step(grid_results: Path) -> None:
     df = pd.read_parquet(grid_results)
     assert len(df) == 10 and df["is_base"].sum() == 1
@@ -55,6 +56,7 @@ def test_run_prints_the_counts_and_the_next_step(grid_results: Path) -> None:
     assert meta["spec"]["sampler"] == {"kind": "grid", "include_base": True, "levels": 3}
 
 
+@pytest.mark.slow
 def test_report_writes_front_best_designs_and_plots(
     grid_results: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -102,6 +104,7 @@ def test_metrics_lists_the_registry(capsys: pytest.CaptureFixture[str]) -> None:
     assert "sizing_passed" in out and "(bool)" in out
 
 
+@pytest.mark.slow
 def test_no_feasible_design_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     spec = dict(GRID)
     spec["constraints"] = [{"metric": "tilt_cone_deg", "min": 80.0}]

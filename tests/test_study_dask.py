@@ -33,6 +33,9 @@ from pm_pin.study.spec import StudySpec
 from pm_pin.study.store import load_results
 from pm_pin.trajectory import paper_motion
 
+# studies on a local Dask cluster of worker processes
+pytestmark = pytest.mark.integration
+
 SPEC = StudySpec.from_dict(small_spec())
 
 

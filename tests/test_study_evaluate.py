@@ -31,6 +31,7 @@ def _task(**kw: object) -> Task:
     return Task(**args)  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_workspace_metrics_are_those_of_pm_pin_workspace() -> None:
     task = _task(workspace=WorkspaceSettings(resolution_deg=3.0))
     rec = evaluate(MechanismParams(), task)

@@ -5,11 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
+import pytest
 from study_helpers import FAST_WORKSPACE, small_spec
 
 from pm_pin.study.report import pareto_front, write_report
 from pm_pin.study.run import run_study
 from pm_pin.study.spec import StudySpec
+
+# each test runs a whole optimiser study in this process
+pytestmark = pytest.mark.slow
 
 TASK = {"trajectories": ["paper-x"], "samples": 21, "workspace": FAST_WORKSPACE}
 

@@ -44,6 +44,7 @@ def counting_spec():
     del METRICS["test_evaluation_count"]
 
 
+@pytest.mark.slow
 def test_resume_evaluates_only_what_is_missing(counting_spec: StudySpec, tmp_path: Path) -> None:
     out = tmp_path / "results.parquet"
 
@@ -113,6 +114,7 @@ def _wait_for(
         time.sleep(0.05)
 
 
+@pytest.mark.integration
 def test_sigterm_keeps_the_finished_rows_and_resume_completes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -149,6 +151,7 @@ run_study(StudySpec.from_dict(small_spec()), sys.argv[1], progress=False, flush_
 """
 
 
+@pytest.mark.integration
 def test_a_killed_run_leaves_only_whole_parts(tmp_path: Path) -> None:
     out = tmp_path / "results.parquet"
     script = tmp_path / "run.py"
