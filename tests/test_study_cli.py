@@ -156,7 +156,8 @@ def test_errors_name_the_key_or_the_path(
     (existing / "something").write_text("x", encoding="utf-8")
     code, _, err = run(capsys, "study", "run", str(_write(tmp_path, GRID, "g.toml")),
                        "--out", str(existing), "--workers", "0")  # fmt: skip
-    assert code == 2 and "--out: " in err and "--resume" in err
+    assert code == 2 and "--out: " in err and "continue it with --resume," in err
+    assert "resume=True" not in err  # the command line's words, not the API's
     code, _, err = run(capsys, "study", "run", str(_write(tmp_path, GRID, "g.toml")),
                        "--out", str(existing), "--workers", "0", "--resume")  # fmt: skip
     assert code == 2 and "not a study results folder" in err

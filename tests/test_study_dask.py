@@ -2,9 +2,11 @@
 
 The same 50-candidate study gives the same Parquet rows in-process and on Dask;
 a worker process killed mid-study (by its pid) still leaves every row exactly
-once; the command line reaches a running scheduler by its address; the
-optimiser asks the same trials on every engine; a small version of the paper's
-neighbourhood study finds designs that beat Table 1.
+once, also when it is the only worker (its nanny restarts it, the summary says
+so); Ctrl-C on the command line is one line on stderr; the command line
+reaches a running scheduler by its address; the optimiser asks the same trials
+on every engine; a small version of the paper's neighbourhood study finds
+designs that beat Table 1.
 """
 
 from __future__ import annotations
@@ -12,6 +14,9 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
+import time
 import tomllib
 from pathlib import Path
 
@@ -107,6 +112,86 @@ def test_a_killed_worker_loses_no_row_and_duplicates_none(
     assert df["candidate_key"].is_unique and list(df["candidate_id"]) == list(range(50))
     pd.testing.assert_frame_equal(df, reference, check_exact=True)
     client.wait_for_workers(2, timeout=60)  # the nanny restarts it for the next tests
+
+
+@pytest.fixture(scope="module")
+def lone_client():
+    """One worker process under its nanny (as plain ``dask worker`` runs it)."""
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0"
+    )
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def test_the_only_worker_killed_comes_back_and_the_study_finishes(
+    lone_client, tmp_path: Path
+) -> None:
+    spec = StudySpec.from_dict(small_spec(sampler={"kind": "sobol", "candidates": 9, "seed": 3}))
+    engine = DaskEngine(client=lone_client)
+    assert engine.n_workers == 1
+    # the workers import this checkout's pm_pin, as the client does
+    files = lone_client.run(lambda: __import__("pm_pin").__file__)
+    assert set(files.values()) == {pm_pin.__file__}
+    ((address, victim),) = engine.worker_pids().items()
+    killed: list[int] = []
+
+    def kill_it(done: int, todo: int) -> None:
+        if not killed and done >= 3:
+            os.kill(victim, signal.SIGKILL)
+            killed.append(done)
+
+    run = run_study(
+        spec, tmp_path / "lone.parquet", engine, progress=False, batch=1, on_batch=kill_it
+    )
+    assert killed and killed[0] < 10, "the worker was not killed mid-study"
+    with pytest.raises(ProcessLookupError):
+        os.kill(victim, 0)
+    assert run.total == run.written == 10
+    df = _rows(tmp_path / "lone.parquet")
+    assert df["candidate_key"].is_unique and list(df["candidate_id"]) == list(range(10))
+    assert run.lost_workers == [address]
+    assert run.retried_tasks >= 1  # the task it was running, at least
+    assert run.lost_s > 0
+    text = run.summary()
+    assert f"1 worker lost, {run.retried_tasks} task" in text and "retried" in text
+    assert run.to_dict()["lost_workers"] == [address]
+    new_pids = DaskEngine(client=lone_client).worker_pids()
+    assert len(new_pids) == 1 and victim not in new_pids.values()  # the nanny's new process
+
+
+def test_ctrl_c_on_a_local_cluster_is_one_line(tmp_path: Path) -> None:
+    """Ctrl-C in a terminal signals the whole process group: the client and its workers."""
+    spec_file = tmp_path / "small.toml"
+    spec_file.write_text(tomli_w.dumps(small_spec()), encoding="utf-8")
+    out = tmp_path / "r.parquet"
+    flags = ["--workers", "2", "--batch", "1", "--no-progress"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pm_pin", "study", "run", str(spec_file), "--out", str(out), *flags],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal gives a command
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)  # the folder appears once the cluster is up
+        time.sleep(1.0)  # the workers are evaluating
+        assert proc.poll() is None, "the study ended before it could be interrupted"
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("pm-pin study run: interrupted;") and "--resume" in lines[0]
 
 
 def test_the_command_line_on_a_running_scheduler(

@@ -59,8 +59,9 @@ def test_resume_evaluates_only_what_is_missing(counting_spec: StudySpec, tmp_pat
     n_valid = int((on_disk["status"] == "ok").sum())
     assert len(EVALUATED) == n_valid  # metrics run only for valid designs
 
-    with pytest.raises(InvalidArgument, match="exists: continue it with --resume"):
+    with pytest.raises(InvalidArgument, match="exists: continue it with resume=True") as info:
         run_study(counting_spec, out, progress=False)
+    assert "--" not in str(info.value)  # the API's words, not the command line's
     EVALUATED.clear()
     run = run_study(counting_spec, out, resume=True, progress=False)
     assert (run.skipped, run.evaluated) == (23, 27)

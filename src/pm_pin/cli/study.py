@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
+from collections.abc import Callable
 from typing import Any
 
 from pm_pin.cli._common import Parser, UsageError
@@ -21,6 +23,12 @@ _FLAGS = ("out", "resume", "scheduler", "workers", "results")
 
 
 def _as_usage(exc: InvalidArgument) -> Exception:
+    from pm_pin.study.store import ResultsExist
+
+    if isinstance(exc, ResultsExist):  # the library's words are resume=True
+        return UsageError(
+            f"--out: {exc.path} exists: continue it with --resume, or choose another --out"
+        )
     if exc.argument == "results":
         return UsageError(f"RESULTS: {exc.reason}")
     if exc.argument in _FLAGS:
@@ -28,8 +36,17 @@ def _as_usage(exc: InvalidArgument) -> Exception:
     return exc
 
 
-def _stop(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def _on_signal(stop: threading.Event) -> Callable[[int, object], None]:
+    """A SIGINT/SIGTERM handler: the first asks the run to stop at its next safe
+    point (a KeyboardInterrupt raised at any bytecode can land in a library's
+    callback, which swallows it); a second one interrupts at once."""
+
+    def handler(signum: int, frame: object) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    return handler
 
 
 def _engine(args: argparse.Namespace) -> Any:
@@ -61,7 +78,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(f"--batch must be >= 1, got {args.batch}")
     if not 0.0 < args.flush_s < 1e6:
         raise UsageError(f"--flush-s must be a number of seconds > 0, got {args.flush_s}")
-    signal.signal(signal.SIGTERM, _stop)
+    stop = threading.Event()
+    before = {sig: signal.signal(sig, _on_signal(stop)) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         engine = _engine(args)
         try:
@@ -73,6 +91,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 progress=False if args.no_progress else None,
                 batch=args.batch,
                 flush_seconds=args.flush_s,
+                stop=stop,
             )
         finally:
             engine.close()
@@ -84,6 +103,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"({exc.run.evaluated} designs evaluated): run again with --resume to finish\n"
         )
         return 130
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
     print(run.summary())
     df = load_results(args.out)
     n_feasible = int(df["feasible"].astype(bool).sum()) if len(df) else 0

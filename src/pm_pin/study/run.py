@@ -18,6 +18,7 @@ shows designs/s and the time left (off when stderr is not a terminal, or with
 from __future__ import annotations
 
 import os
+import threading
 from typing import TYPE_CHECKING
 
 from pm_pin.study.engines import Engine, InProcessEngine
@@ -48,6 +49,7 @@ def run_study(
     on_batch: BatchCallback | None = None,
     flush_rows: int = 256,
     flush_seconds: float = 10.0,
+    stop: threading.Event | None = None,
 ) -> StudyRun:
     """Evaluate a study and stream its rows to the results folder ``out``.
 
@@ -64,10 +66,13 @@ def run_study(
         flush_rows: Rows per Parquet part.
         flush_seconds: A part is written at least this often while rows arrive [s]
             (what a SIGKILL can lose; Ctrl-C and SIGTERM lose nothing).
+        stop: Set it (from a signal handler, another thread) to stop the run at the
+            next safe point, as Ctrl-C does: between results, never inside a
+            library's callback where a KeyboardInterrupt could be swallowed.
 
     Returns:
-        The :class:`StudyRun` counts. Ctrl-C raises :class:`StudyInterrupted`
-        after writing every finished row.
+        The :class:`StudyRun` counts. Ctrl-C (or ``stop``) raises
+        :class:`StudyInterrupted` after writing every finished row.
     """
     eng: Engine = InProcessEngine() if engine is None else engine
     stats = StudyRun(engine=eng.name, n_workers=eng.n_workers, out=str(out))
@@ -81,7 +86,7 @@ def run_study(
             stats.total = spec.sampler.trials + int(spec.sampler.include_base)
             bar = progress_bar(stats.total, 0, progress)
             with bar:
-                run_optimiser(Runner(spec, store, eng, stats, bar, batch, on_batch))
+                run_optimiser(Runner(spec, store, eng, stats, bar, batch, on_batch, stop))
         else:
             cands = spec.candidates()
             done = store.done_keys
@@ -89,7 +94,7 @@ def run_study(
             stats.total = len(cands)
             stats.skipped = len(cands) - len(todo)
             with progress_bar(len(cands), stats.skipped, progress) as bar:
-                runner = Runner(spec, store, eng, stats, bar, batch, on_batch)
+                runner = Runner(spec, store, eng, stats, bar, batch, on_batch, stop)
                 runner.todo = len(todo)
                 runner.evaluate(todo, keep=False)
     except KeyboardInterrupt:

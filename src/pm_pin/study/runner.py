@@ -9,12 +9,13 @@ the rows and keeps the :class:`StudyRun` counts; the samplers
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from pm_pin.study.engines import Engine, InProcessEngine, batch_size
+from pm_pin.study.engines import Engine, Faults, InProcessEngine, batch_size
 from pm_pin.study.evaluate import evaluate_batch
 from pm_pin.study.sampler import Candidate
 from pm_pin.study.store import ResultStore
@@ -42,6 +43,11 @@ class StudyRun:
         n_tasks, batch: Tasks submitted and candidates per task.
         wall_s: Wall time of the evaluation [s].
         busy_s: Time the workers spent evaluating, summed over tasks [s].
+        lost_workers: Workers that died while running this run's tasks (addresses).
+        retried_tasks: Tasks run again because their worker died.
+        lost_s: Worker time the losses cost [s]: while a worker was missing, and the
+            retried tasks' work thrown away (each counted at the mean task time, an
+            upper bound). Not counted as overhead.
         out: The results folder.
     """
 
@@ -57,6 +63,9 @@ class StudyRun:
     batch: int = 1
     wall_s: float = 0.0
     busy_s: float = 0.0
+    lost_workers: list[str] = field(default_factory=list)
+    retried_tasks: int = 0
+    lost_s: float = 0.0
     out: str = ""
 
     @property
@@ -66,8 +75,9 @@ class StudyRun:
 
     @property
     def overhead_fraction(self) -> float:
-        """Share of the workers' wall time not spent evaluating (scheduling, transfer, idling)."""
-        capacity = self.wall_s * self.n_workers
+        """Share of the workers' wall time not spent evaluating (scheduling, transfer,
+        idling), leaving out the time lost workers cost (:attr:`lost_s`)."""
+        capacity = self.wall_s * self.n_workers - self.lost_s
         return max(0.0, 1.0 - self.busy_s / capacity) if capacity > 0 else 0.0
 
     def summary(self) -> str:
@@ -75,14 +85,45 @@ class StudyRun:
         counts = ", ".join(f"{v} {k}" for k, v in sorted(self.status_counts.items())) or "none"
         per_task = self.busy_s / self.n_tasks if self.n_tasks else 0.0
         again = f", {self.repeats} asked again" if self.repeats else ""
+        lost = ""
+        if self.lost_workers or self.retried_tasks:
+            n = len(self.lost_workers)
+            lost = (
+                f"; {n} worker{'s' if n != 1 else ''} lost, {self.retried_tasks} "
+                f"task{'s' if self.retried_tasks != 1 else ''} retried ({self.lost_s:.1f} s "
+                "of worker time lost, not counted as overhead)"
+            )
         return (
             f"{self.evaluated} of {self.total} designs evaluated ({self.skipped} already "
             f"done{again}) "
             f"in {self.wall_s:.1f} s on {self.engine}: {self.designs_per_s:.2f} designs/s; "
             f"rows: {counts}; {self.n_tasks} tasks of {self.batch} design(s), "
             f"{per_task:.2f} s of work each, overhead {self.overhead_fraction:.1%} of the "
-            f"worker time; results in {self.out}"
+            f"worker time{lost}; results in {self.out}"
         )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The counts as JSON-ready data (seconds, designs)."""
+        return {
+            "engine": self.engine,
+            "n_workers": self.n_workers,
+            "total": self.total,
+            "skipped": self.skipped,
+            "repeats": self.repeats,
+            "evaluated": self.evaluated,
+            "written": self.written,
+            "status_counts": dict(self.status_counts),
+            "n_tasks": self.n_tasks,
+            "batch": self.batch,
+            "wall_s": self.wall_s,
+            "busy_s": self.busy_s,
+            "designs_per_s": self.designs_per_s,
+            "overhead_fraction": self.overhead_fraction,
+            "lost_workers": list(self.lost_workers),
+            "retried_tasks": self.retried_tasks,
+            "lost_s": self.lost_s,
+            "out": self.out,
+        }
 
 
 def progress_bar(total: int, initial: int, enabled: bool | None) -> Any:
@@ -113,6 +154,7 @@ class Runner:
         bar: Any,
         batch: int | None,
         on_batch: BatchCallback | None,
+        stop: threading.Event | None = None,
     ) -> None:
         self.spec = spec
         self.store = store
@@ -121,6 +163,7 @@ class Runner:
         self.bar = bar
         self.batch = batch
         self.on_batch = on_batch
+        self.stop = stop
         self.todo = 0
 
     def evaluate(self, cands: list[Candidate], keep: bool = True) -> dict[str, dict[str, Any]]:
@@ -137,9 +180,14 @@ class Runner:
         batches = [cands[i : i + size] for i in range(0, len(cands), size)]
         self.stats.n_tasks += len(batches)
         out: dict[str, dict[str, Any]] = {}
+        faults = Faults()
         t0 = time.perf_counter()
+        busy_before, tasks_done = self.stats.busy_s, 0
         try:
-            for _, (rows, busy) in self.engine.run(evaluate_batch, self.spec, batches):
+            for _, (rows, busy) in self.engine.run(
+                evaluate_batch, self.spec, batches, faults, self.stop
+            ):
+                tasks_done += 1
                 self.stats.busy_s += busy
                 self.stats.evaluated += len(rows)
                 self.stats.written += self.store.add(rows)
@@ -153,4 +201,8 @@ class Runner:
                     self.on_batch(self.stats.evaluated, self.todo)
         finally:
             self.stats.wall_s += time.perf_counter() - t0
+        mean_task = (self.stats.busy_s - busy_before) / tasks_done if tasks_done else 0.0
+        self.stats.lost_workers += faults.lost_workers
+        self.stats.retried_tasks += faults.retried_tasks
+        self.stats.lost_s += faults.down_s + faults.retried_tasks * mean_task
         return out

@@ -101,6 +101,20 @@ def _parts(p: Path) -> list[Path]:
     return sorted(p.glob("part-*.parquet"))
 
 
+class ResultsExist(InvalidArgument):
+    """The results folder ``out`` exists and the run was not asked to resume it.
+
+    Attributes:
+        path: The folder.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        super().__init__(
+            "out", f"{path} exists: continue it with resume=True, or choose another folder"
+        )
+
+
 class ResultStore:
     """The writer of a results folder (see the module docstring).
 
@@ -134,11 +148,7 @@ class ResultStore:
             self.path.rmdir()  # an empty folder (a run killed before its first write) is no study
         if self.path.exists():
             if not resume:
-                raise InvalidArgument(
-                    "out",
-                    f"{self.path} exists: continue it with --resume (resume=True), "
-                    "or choose another path",
-                )
+                raise ResultsExist(self.path)
             self._check_resumable()
             for stale in self.path.glob(".part-*.tmp"):  # a write cut short by a kill
                 stale.unlink(missing_ok=True)
@@ -169,13 +179,14 @@ class ResultStore:
                 "resume",
                 f"{self.path} holds results of another spec (hash {meta.get('spec_hash')}, "
                 f"this spec {self.spec.hash}): resume with the spec that wrote it, or choose "
-                "a new --out",
+                "another results folder",
             )
         if meta.get("pm_pin_version") != software_version():
             raise InvalidArgument(
                 "resume",
                 f"{self.path} was written by pm_pin {meta.get('pm_pin_version')}, this is "
-                f"{software_version()}: results of two versions would mix; choose a new --out",
+                f"{software_version()}: results of two versions would mix; choose another "
+                "results folder",
             )
 
     def _read_keys(self) -> set[str]:
