@@ -54,6 +54,7 @@ G_FAR = exp_so3([-0.877, -1.646, -2.034]) @ R_FAR
 #: The platform turning through the torsion singularity (-13.78 deg) at zero tilt.
 S_THROUGH = MECH.ik(rotation_z(np.radians([-10.0, -12.0, -14.0, -16.0])))
 COMMITTED = Path(__file__).resolve().parents[1] / "description"
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
 
 
 def _cm() -> Any:
@@ -561,6 +562,12 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "not found",
     ),
     ("params-folder", ["ik", "--xyz", "0", "0", "0", "--params", "{tmp}"], 2, "folder"),
+    (
+        "study-out-exists",  # the command line's words (--resume), not the API's (resume=True)
+        ["study", "run", str(STUDIES / "drive_and_rod.toml"), "--out", "{tmp}", "--workers", "0"],
+        2,
+        "exists: continue it with --resume, or choose another --out",
+    ),
 ]
 
 
