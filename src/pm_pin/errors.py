@@ -195,16 +195,24 @@ class ConvergenceError(PmPinError):
         iterations: Iterations used.
         residual: Final residual norm, in the solver's units (stated in the message).
         tolerance: The tolerance it had to meet.
+
+    ``detail`` replaces the message's "residual > tolerance" where that comparison is
+    not the stopping test (a least squares, whose residual is not driven to zero).
     """
 
-    def __init__(self, what: str, iterations: int, residual: float, tolerance: float) -> None:
+    def __init__(
+        self,
+        what: str,
+        iterations: int,
+        residual: float,
+        tolerance: float,
+        detail: str | None = None,
+    ) -> None:
         self.iterations = iterations
         self.residual = residual
         self.tolerance = tolerance
-        super().__init__(
-            f"{what} did not converge in {iterations} iterations: "
-            f"residual {residual:.3g} > tolerance {tolerance:.3g}"
-        )
+        tail = detail or f"residual {residual:.3g} > tolerance {tolerance:.3g}"
+        super().__init__(f"{what} did not converge in {iterations} iterations: {tail}")
 
 
 class JointLimitViolation(PmPinError, ValueError):

@@ -12,7 +12,12 @@
    joint noise), with the analytic Jacobian, by
    ``scipy.optimize.least_squares`` (trust region reflective, parameters in
    tolerance units, bounded to +-``bound`` tolerances so that a wild step
-   cannot leave the machines that assemble). A first pass with the plain
+   cannot leave the machines that assemble; the bounds are constraints of the
+   trust region, and a parameter that ends on one is reported, left out of the
+   covariance and of the degrees of freedom). Combinations the poses know to
+   worse than a third of the bound are never fitted, even with
+   ``fix_weak=False``: they would end on the bound (module
+   :mod:`~pm_pin.calibration.identifiability`). A first pass with the plain
    squared loss from the design, the weights recomputed there, then:
 3. **Robust** pass with the ``loss`` (default ``"huber"``, ``f_scale`` = 3:
    a whitened residual component beyond 3 standard deviations counts linearly,
@@ -21,9 +26,10 @@
    fitted exactly as by least squares and the covariance below holds).
    ``"soft_l1"``, ``"cauchy"``, ``"arctan"`` and ``"linear"`` are accepted too.
 4. **Covariance**: (J^T J)^-1 of the whitened, robustly reweighted Jacobian at
-   the solution, in SI units. Its square roots are the standard deviations of
-   the fitted parameters *if the stated noise is right*: the chi-squared test
-   of :mod:`pm_pin.calibration.validation` checks that.
+   the solution (over the fitted parameters not on a bound), in SI units. Its
+   square roots are the standard deviations of the fitted parameters *if the
+   stated noise is right*: the chi-squared test of
+   :mod:`pm_pin.calibration.validation` checks that.
 5. **Outliers**: a pose whose whitened residual is improbable under the noise
    (chi-squared, 2 or 3 degrees of freedom, below 0.001 / N) is flagged and left
    out of the chi-squared test; the robust loss has already kept it from pulling
@@ -40,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pm_pin.calibration._scipy import scipy_module
-from pm_pin.calibration.identifiability import Identifiability, analyse
+from pm_pin.calibration.identifiability import BEYOND_BOUND, Identifiability, analyse
 from pm_pin.calibration.jacobian import Evaluation, Weights, evaluate, weights
 from pm_pin.calibration.measurements import Measurements
 from pm_pin.calibration.model import ErrorModel, Tolerances
@@ -51,6 +57,10 @@ from pm_pin.psus.params import MechanismParams
 FloatArray = NDArray[np.float64]
 
 LOSSES = ("huber", "soft_l1", "cauchy", "arctan", "linear")
+
+#: Relative tolerances of the least squares (cost, step, gradient): the residuals come
+#: from a Newton forward kinematics, so the cost is not known to the last digit.
+TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -73,6 +83,8 @@ class CalibrationResult:
         validation: Chi-squared test and hold-out errors before and after.
         iterations: Residual evaluations of the two passes.
         loss: The robust loss used, and ``f_scale``.
+        at_bound: Fitted parameters that ended on the fit's bound (not identified:
+            no standard deviation, not counted as fitted in the chi-squared test).
     """
 
     params: MechanismParams
@@ -89,34 +101,66 @@ class CalibrationResult:
     validation: Validation
     iterations: int
     loss: tuple[str, float]
+    at_bound: tuple[str, ...] = ()
+
+    def note(self, name: str) -> str:
+        """What the value of parameter ``name`` is: fixed (why), on the bound,
+        effective (seen only together with others), or its label."""
+        ident = self.identifiability
+        fixed = dict(zip(ident.fixed, ident.reasons, strict=True))
+        p = self.model.parameters[self.model.index(name)]
+        if name in fixed:
+            return f"fixed ({fixed[name]})"
+        if name in self.at_bound:
+            return f"on the fit's bound: not identified, effective value; {p.label}"
+        partners = ident.effective().get(name)
+        if partners:
+            shown = ", ".join(partners[:3]) + (" ..." if len(partners) > 3 else "")
+            return f"effective (with {shown}); {p.label}"
+        return p.label
 
     def table(self) -> str:
-        """The parameters found, with their standard deviations and what was fixed."""
+        """The parameters found, with their standard deviations and what was fixed.
+
+        A value marked *effective* is not the part's own: the poses see it only
+        together with the parameters named beside it (a weakly seen combination, or
+        one that takes up a fixed parameter), and the value is what makes the model
+        move as the machine does over the measured poses.
+        """
         m = self.model
-        fixed = dict(zip(self.identifiability.fixed, self.identifiability.reasons, strict=True))
+        shown = set(self.identifiability.fixed) | set(self.at_bound)
         lines = [f"{'parameter':<12} {'value':>10} {'+-1 sigma':>10}  unit  note"]
         for k, p in enumerate(m.parameters):
             v = p.to_report(self.x[k])
-            if p.name in fixed:
-                note = f"fixed ({fixed[p.name]})"
-                lines.append(f"{p.name:<12} {v:>10.4f} {'':>10}  {p.unit:<4}  {note}")
-            else:
-                s = p.to_report(self.std[k])
-                lines.append(f"{p.name:<12} {v:>10.4f} {s:>10.4f}  {p.unit:<4}  {p.label}")
+            s = "" if p.name in shown else f"{p.to_report(self.std[k]):.4f}"
+            lines.append(f"{p.name:<12} {v:>10.4f} {s:>10}  {p.unit:<4}  {self.note(p.name)}")
+        if any(self.note(n).startswith(("effective", "on the")) for n in self.fitted):
+            lines.append(
+                "effective: a value the poses see only together with the parameters named "
+                "beside it; right for the machine's motion, not that part measured alone"
+            )
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready summary (report units: mm, deg)."""
         m = self.model
         fixed = set(self.identifiability.fixed)
+        effective = self.identifiability.effective()
         return {
             "parameters": [
                 {
                     "name": p.name,
                     "unit": p.unit,
                     "value": p.to_report(self.x[k]),
-                    "std": None if p.name in fixed else p.to_report(self.std[k]),
+                    "std": (
+                        None
+                        if p.name in fixed or p.name in self.at_bound
+                        else p.to_report(self.std[k])
+                    ),
                     "fitted": p.name not in fixed,
+                    "at_bound": p.name in self.at_bound,
+                    "effective": p.name in effective or p.name in self.at_bound,
+                    "note": self.note(p.name),
                 }
                 for k, p in enumerate(m.parameters)
             ],
@@ -125,6 +169,7 @@ class CalibrationResult:
             "validation": self.validation.to_dict(),
             "loss": {"name": self.loss[0], "f_scale": self.loss[1]},
             "iterations": self.iterations,
+            "at_bound": list(self.at_bound),
         }
 
 
@@ -138,8 +183,12 @@ def _solve(
     f_scale: float,
     bound: float,
     max_nfev: int,
-) -> tuple[FloatArray, FloatArray, int, Evaluation]:
-    """One least-squares pass from x0 over the ``free`` parameters; (x, jac, nfev, eval)."""
+) -> tuple[FloatArray, FloatArray, int, Evaluation, NDArray[np.bool_]]:
+    """One least-squares pass from x0 over the ``free`` parameters.
+
+    Returns (x, jac, nfev, evaluation, on_bound): ``on_bound`` marks the free
+    parameters that ended on their bound (scipy's active set).
+    """
     least_squares = scipy_module("optimize").least_squares
     scale = model.scale[free]
     cache: dict[bytes, Evaluation] = {}
@@ -178,21 +227,31 @@ def _solve(
         method="trf",
         loss=loss,
         f_scale=f_scale,
-        x_scale=1.0,
-        xtol=1e-12,
-        ftol=1e-12,
-        gtol=1e-12,
+        x_scale=1.0,  # u is in tolerance units already
+        xtol=TOL,
+        ftol=TOL,
+        gtol=TOL,
         max_nfev=max_nfev,
     )
     if res.status == 0:
+        r = fun(res.x)
+        chi2 = float(r @ r)
         raise ConvergenceError(
-            "calibration fit (least squares; |gradient| of the cost, in noise units)",
+            "calibration fit (least squares)",
             int(res.nfev),
-            float(np.max(np.abs(res.grad))),
-            1e-12,
+            math.sqrt(chi2),
+            TOL,
+            detail=(
+                f"whitened residual norm {math.sqrt(chi2):.4g} (chi-squared {chi2:.4g} over "
+                f"{len(r)} residuals) still changing by more than {TOL:g} of itself; "
+                f"{int(np.count_nonzero(res.active_mask))} of {len(free)} parameters on the "
+                "bound; fix the parameters the poses see weakly (no --keep-weak) or measure "
+                "more poses"
+            ),
         )
     x = full(res.x)
-    return x, np.asarray(res.jac), int(res.nfev), evaluate(model, x, meas)
+    on_bound = np.asarray(res.active_mask) != 0
+    return x, np.asarray(res.jac), int(res.nfev), evaluate(model, x, meas), on_bound
 
 
 def calibrate(
@@ -247,7 +306,7 @@ def calibrate(
     if len(fit_set) == 0:
         raise InvalidArgument("measurements", "no pose to fit: every pose is marked holdout")
     say(f"identifiability: SVD of the identification Jacobian at the design ({len(fit_set)} poses)")
-    ident = analyse(model, fit_set, fix=fix, weak_limit=weak_limit, fix_weak=fix_weak)
+    ident = analyse(model, fit_set, fix=fix, weak_limit=weak_limit, fix_weak=fix_weak, bound=bound)
     free = np.array([model.index(n) for n in ident.free], dtype=np.int64)
     if fit_set.residual_rows <= len(free):
         raise InvalidArgument(
@@ -262,17 +321,20 @@ def calibrate(
         f"fit: weighted least squares of {len(free)} parameters on "
         f"{fit_set.residual_rows} residuals"
     )
-    x1, _, n1, ev1 = _solve(model, fit_set, x0, free, W0, "linear", 1.0, bound, max_nfev)
+    x1, _, n1, ev1, _ = _solve(model, fit_set, x0, free, W0, "linear", 1.0, bound, max_nfev)
     W1 = weights(ev1, fit_set)
     say(f"fit: robust pass ({loss}, f_scale {f_scale:g} sigma)")
-    x, jac, n2, ev = _solve(model, fit_set, x1, free, W1, loss, f_scale, bound, max_nfev)
+    # the bounds stay +-bound tolerances from the design in both passes
+    x, jac, n2, ev, on_bound = _solve(model, fit_set, x1, free, W1, loss, f_scale, bound, max_nfev)
     r = W1.apply(ev.e)
-    # covariance of the fitted parameters from the (robustly reweighted) whitened Jacobian
-    JtJ = jac.T @ jac
-    Cu = np.linalg.pinv(JtJ, rcond=1e-15, hermitian=True)
-    scale = model.scale[free]
+    # covariance of the fitted parameters from the (robustly reweighted) whitened Jacobian;
+    # a parameter on its bound is held there: no variance, no degree of freedom
+    inner = ~on_bound
+    Ju = jac[:, inner]
+    Cu = np.linalg.pinv(Ju.T @ Ju, rcond=1e-15, hermitian=True)
+    scale = model.scale[free[inner]]
     cov = np.zeros((len(model), len(model)))
-    cov[np.ix_(free, free)] = Cu * np.outer(scale, scale)
+    cov[np.ix_(free[inner], free[inner])] = Cu * np.outer(scale, scale)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     # outliers: poses whose whitened residual is improbable under the stated noise
     chi2 = scipy_module("stats").chi2
@@ -288,7 +350,9 @@ def calibrate(
         + (" and hold-out poses" if measurements.holdout.any() else "")
     )
     weak = [
-        model.index(n) for n, why in zip(ident.fixed, ident.reasons, strict=True) if why == "weak"
+        model.index(n)
+        for n, why in zip(ident.fixed, ident.reasons, strict=True)
+        if why in ("weak", BEYOND_BOUND)
     ]
     val = validate_fit(
         model,
@@ -296,7 +360,7 @@ def calibrate(
         cov,
         fit_set,
         bad,
-        len(free),
+        int(inner.sum()),
         weak,
         measurements.subset(measurements.holdout),
     )
@@ -315,4 +379,5 @@ def calibrate(
         validation=val,
         iterations=n1 + n2,
         loss=(loss, float(f_scale)),
+        at_bound=tuple(model.names[k] for k in free[on_bound]),
     )

@@ -25,10 +25,24 @@ data pin down a move along v_j to +-1/sigma_j tolerances.
   half the largest share in the direction, a rod length first, then a rail
   anchor, a platform anchor, a rail angle, a slider zero offset last,
   :data:`WEAK_FIX_ORDER`), or only reported with ``fix_weak=False``.
+- 1/sigma_j > ``bound`` / :data:`BOUND_SIGMAS` (with ``bound`` given, as the fit
+  gives its own): **beyond the bound**. Fitted, the combination would land
+  wherever the noise pushes it, past the largest move the fit allows (+-40
+  tolerances): it would end on that bound, at a value nothing identifies, with
+  a standard deviation of hundreds of tolerances. On the paper's machine each
+  rod length against its slider zero offset is such a combination (+-300-700
+  tolerances with 30 poses). One parameter of each is fixed, the same way as a
+  weak one, even with ``fix_weak=False``, and the report names it and the
+  parameters that take it up.
+
+A fitted parameter that takes up a fixed one, or that is part of a weakly
+seen combination left free, is an **effective** value: right for the machine's
+motion over the measured poses, not a measurement of that part on its own.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -45,6 +59,17 @@ FloatArray = NDArray[np.float64]
 #: Singular values below this fraction of the largest count as zero (not seen).
 NULL_RTOL = 1e-8
 
+#: A combination known to worse than bound / BOUND_SIGMAS tolerances is beyond the fit's
+#: bound: a 3-sigma draw of its noise would already leave the region the fit may search.
+BOUND_SIGMAS = 3.0
+
+#: A parameter with at least this fraction of a combination's largest share (in
+#: tolerance units) is one of its main parameters (a rod's slider zero offset: 0.36).
+MAIN_SHARE = 0.3
+
+#: Reason of a parameter fixed because its combination is beyond the fit's bound.
+BEYOND_BOUND = "beyond the bound"
+
 
 @dataclass(frozen=True)
 class Direction:
@@ -54,10 +79,13 @@ class Direction:
         terms: (parameter name, coefficient) pairs, largest first; coefficients
             in [mm] or [deg] per unit of the direction.
         std_tolerances: How well the data know it, in tolerances (inf: not at all).
+        main: The parameters with at least :data:`MAIN_SHARE` of the largest share
+            (in tolerance units): the ones the combination is mostly made of.
     """
 
     terms: tuple[tuple[str, float], ...]
     std_tolerances: float
+    main: tuple[str, ...] = ()
 
     def text(self, model: ErrorModel, n: int = 4) -> str:
         """The largest ``n`` terms in words (``+0.88 mm b1_side, ...``)."""
@@ -78,10 +106,13 @@ class Identifiability:
         singular_values: Of the whitened, tolerance-scaled Jacobian, largest first.
         rank: Number of combinations the poses see.
         fixed: Parameters fixed (not fitted), in the order they were chosen.
-        reasons: Per fixed parameter: ``"not seen"``, ``"weak"`` or ``"by request"``.
+        reasons: Per fixed parameter: ``"not seen"``, ``"weak"``, ``"beyond the
+            bound"`` (:data:`BEYOND_BOUND`) or ``"by request"``.
         merged: Per parameter fixed as not seen: the free parameters that take
             it up, as a :class:`Direction` (coefficients per +1 mm or +1 deg of
             the fixed one).
+        weak_fixed: Per parameter fixed as weak or beyond the bound: the
+            combination that made it so (its ``main`` parameters take it up).
         weak: Combinations of the free parameters the data know less well than
             ``weak_limit`` tolerances.
         free: Parameters fitted.
@@ -98,6 +129,26 @@ class Identifiability:
     free: tuple[str, ...]
     condition: float
     model: ErrorModel = field(repr=False, compare=False)
+    weak_fixed: dict[str, Direction] = field(default_factory=dict)
+    bound: float | None = None
+
+    def effective(self) -> dict[str, tuple[str, ...]]:
+        """Fitted parameters that are effective values, each with the parameters it
+        is seen together with (a weak combination left free, or a fixed parameter it
+        takes up, named first)."""
+        out: dict[str, set[str]] = {}
+        free = set(self.free)
+        groups = [d.main for d in self.weak] + [
+            (name, *d.main) for name, d in self.weak_fixed.items()
+        ]
+        for group in groups:
+            for name in group:
+                if name in free:
+                    out.setdefault(name, set()).update(g for g in group if g != name)
+        # the parameters taken up (fixed ones) first, then the others by name
+        return {
+            k: tuple(sorted(v, key=lambda n: (n not in self.weak_fixed, n))) for k, v in out.items()
+        }
 
     def report(self) -> str:
         """The findings in words, one line each."""
@@ -115,12 +166,26 @@ class Identifiability:
                     f"  {name} ({p.label}): not seen; +1 {p.unit} of it is the same machine as "
                     f"{d.text(m)}: fixed, merged into those"
                 )
-            elif why == "weak":
-                lines.append(f"  {name} ({p.label}): weakly seen: fixed")
+            elif why in ("weak", BEYOND_BOUND):
+                d = self.weak_fixed.get(name)
+                others = [n for n in (d.main if d else ()) if n != name]
+                up = f", taken up by {', '.join(others)}" if others else ""
+                known = f"+-{d.std_tolerances:.3g} tolerances" if d else "?"
+                if why == "weak":
+                    lines.append(f"  {name} ({p.label}): weakly seen ({known}): fixed{up}")
+                else:
+                    lines.append(
+                        f"  {name} ({p.label}): known only to {known}, beyond the "
+                        f"+-{self.bound:g} tolerances the fit may move it: fixed at its "
+                        f"start even with weak combinations kept{up}"
+                    )
             else:
                 lines.append(f"  {name} ({p.label}): fixed {why}")
         for d in self.weak:
-            lines.append(f"  weakly seen (+-{d.std_tolerances:.2g} tolerances): {d.text(m)}")
+            lines.append(
+                f"  weakly seen (+-{d.std_tolerances:.2g} tolerances), fitted as effective "
+                f"values: {d.text(m)}"
+            )
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, object]:
@@ -134,12 +199,23 @@ class Identifiability:
                     "name": n,
                     "reason": r,
                     "merged_into": dict(self.merged[n].terms) if n in self.merged else {},
+                    "taken_up_by": [
+                        k
+                        for k in (self.weak_fixed[n].main if n in self.weak_fixed else ())
+                        if k != n
+                    ],
+                    "std_tolerances": (
+                        self.weak_fixed[n].std_tolerances if n in self.weak_fixed else None
+                    ),
                 }
                 for n, r in zip(self.fixed, self.reasons, strict=True)
             ],
             "weak": [
-                {"terms": dict(d.terms), "std_tolerances": d.std_tolerances} for d in self.weak
+                {"terms": dict(d.terms), "std_tolerances": d.std_tolerances, "main": list(d.main)}
+                for d in self.weak
             ],
+            "effective": {k: list(v) for k, v in self.effective().items()},
+            "bound_tolerances": self.bound,
             "condition": self.condition,
             "singular_values": self.singular_values.tolist(),
         }
@@ -158,7 +234,15 @@ def _direction(model: ErrorModel, v: FloatArray, std: float) -> Direction:
     big = np.max(np.abs(v)) if len(v) else 0.0
     order = np.argsort(-np.abs(v))
     terms = tuple((model.names[k], float(phys[k])) for k in order if abs(v[k]) > 1e-3 * big)
-    return Direction(terms, std)
+    main = tuple(model.names[k] for k in order if abs(v[k]) >= MAIN_SHARE * big)
+    return Direction(terms, std, main)
+
+
+def _free_direction(model: ErrorModel, free: list[int], v: FloatArray, std: float) -> Direction:
+    """A direction over the ``free`` parameters (scaled units) as a :class:`Direction`."""
+    full = np.zeros(len(model))
+    full[free] = v
+    return _direction(model, full, std)
 
 
 #: Which parameter of a weakly seen combination to fix, by kind: a rod length before
@@ -217,6 +301,7 @@ def analyse(
     fix: Sequence[str] = (),
     weak_limit: float = 1.0,
     fix_weak: bool = True,
+    bound: float | None = None,
 ) -> Identifiability:
     """The SVD analysis of the module docstring at parameters x (default: the design).
 
@@ -228,6 +313,9 @@ def analyse(
         fix: Parameters to fix whatever the data say.
         weak_limit: A combination known to worse than this many tolerances is weak.
         fix_weak: Fix weakly seen combinations as well.
+        bound: The fit's largest move of a parameter, in tolerances; combinations
+            known to worse than ``bound / BOUND_SIGMAS`` are fixed whatever
+            ``fix_weak`` says (module docstring). None: no such rule.
     """
     x0 = np.zeros(len(model)) if x is None else np.asarray(x, dtype=float)
     for name in fix:
@@ -261,23 +349,26 @@ def analyse(
             fixed.append(k)
             reasons.append("by request")
     weak: list[Direction] = []
+    weak_fixed: dict[str, Direction] = {}
+    beyond = math.inf if bound is None else bound / BOUND_SIGMAS
     while True:
         free = [k for k in range(n) if k not in fixed]
         Jf = J[:, free]
         _, s2, v2 = np.linalg.svd(Jf, full_matrices=False)
         std = 1.0 / np.maximum(s2, 1e-300)
-        bad = np.flatnonzero(std > weak_limit)
-        if not len(bad) or not fix_weak:
-            weak = []
-            for j in bad:
-                full = np.zeros(n)
-                full[free] = v2[j]
-                weak.append(_direction(model, full, float(std[j])))
+        limit = min(weak_limit, beyond) if fix_weak else beyond
+        to_fix = np.flatnonzero(std > limit)
+        if not len(to_fix):
+            weak = [
+                _free_direction(model, free, v2[j], float(std[j]))
+                for j in np.flatnonzero(std > weak_limit)
+            ]
             break
-        j = int(bad[np.argmax(std[bad])])
+        j = int(to_fix[np.argmax(std[to_fix])])
         k = free[_weak_choice(v2[j], [names[f] for f in free])]
         fixed.append(k)
-        reasons.append("weak")
+        reasons.append("weak" if fix_weak and std[j] > weak_limit else BEYOND_BOUND)
+        weak_fixed[names[k]] = _free_direction(model, free, v2[j], float(std[j]))
     cond = float(s2[0] / s2[-1]) if len(s2) and s2[-1] > 0 else float("inf")
     return Identifiability(
         names=tuple(names),
@@ -290,4 +381,6 @@ def analyse(
         free=tuple(names[k] for k in free),
         condition=cond,
         model=model,
+        weak_fixed=weak_fixed,
+        bound=bound,
     )
