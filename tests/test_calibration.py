@@ -31,9 +31,9 @@ from pm_pin.calibration import (
     tilts,
     write_measurements,
 )
-from pm_pin.calibration.jacobian import evaluate
+from pm_pin.calibration.jacobian import evaluate, weights
 from pm_pin.calibration.measurements import MeasurementFileError, parse_measurements
-from pm_pin.errors import InvalidArgument
+from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.rotations import angle_between, rotation_xyz
 
 BOX = ((-11.0, -9.0, -8.0), (10.0, 10.0, 29.0))  # the LinuxCNC axis box of the design
@@ -233,6 +233,77 @@ def test_unmodelled_error_is_called_out(plan: pm_pin.calibration.PosePlan) -> No
     res = calibrate(sim.measure(_R(plan.angles), rng))
     assert not res.validation.explained
     assert "unmodelled error" in res.validation.verdict
+
+
+def test_weak_combinations_kept_converge_and_pass_chi_squared_across_seeds(
+    plan: pm_pin.calibration.PosePlan,
+) -> None:
+    """``fix_weak=False`` (``--keep-weak``) on 20 noise draws of simulated machines.
+
+    The data follow the stated noise model exactly (same geometry model, Gaussian noise
+    of the stated size), so the chi-squared test may fail only by chance: at the 1 %
+    level, about 0.2 times in 20. No fitted value may sit on the fit's bound, and none
+    may have a standard deviation that spans it.
+    """
+    bound = 40.0  # calibrate's default, in tolerances
+    spans = bound / 3.0  # a 3-sigma excursion of a combination known to this would leave it
+    flagged = []
+    for seed in range(20):
+        rng = np.random.default_rng(1000 + seed)
+        sim = SimulatedMachine(random_machine(rng))
+        res = calibrate(sim.measure(_R(plan.angles), rng), fix_weak=False)  # converges
+        model = res.model
+        free = [model.index(n) for n in res.fitted]
+        assert res.at_bound == (), (seed, res.at_bound)
+        moved = np.abs(res.x[free]) / model.scale[free]
+        assert moved.max() < spans, (seed, res.table())
+        assert (res.std[free] / model.scale[free]).max() < spans, res.table()
+        # the combinations that would have run onto the bound are named, not fitted
+        beyond = {n for n, why in zip(res.identifiability.fixed, res.identifiability.reasons,
+                                      strict=True) if why == "beyond the bound"}  # fmt: skip
+        assert {"rod1", "rod2", "rod3"} <= beyond, res.identifiability.report()
+        assert res.validation.fit.dof == res.whitened.size - len(res.fitted)
+        flagged.append(not res.validation.explained)
+    assert sum(flagged) <= 1, f"chi-squared flagged {sum(flagged)} of 20 exact-model fits"
+
+
+def test_a_parameter_left_on_its_bound_is_not_counted_as_fitted(
+    plan: pm_pin.calibration.PosePlan,
+) -> None:
+    # a bound of half a tolerance: a machine built to +-1 tolerance must run onto it
+    rng = np.random.default_rng(41)
+    sim = SimulatedMachine(random_machine(rng))
+    res = calibrate(sim.measure(_R(plan.angles), rng), bound=0.5)
+    model = res.model
+    assert res.at_bound, res.table()
+    for name in res.at_bound:
+        k = model.index(name)
+        assert abs(abs(res.x[k]) / model.scale[k] - 0.5) < 1e-9  # on the bound
+        assert res.std[k] == 0.0 and np.all(res.covariance[k] == 0.0)
+        assert "bound" in res.note(name)
+        entry = next(p for p in res.to_dict()["parameters"] if p["name"] == name)
+        assert entry["at_bound"] and entry["std"] is None
+    kept = ~np.isin(res.evaluation.pose_of_row, [int(lab[1:]) - 1 for lab in res.outliers])
+    n_free = len(res.fitted) - len(res.at_bound)
+    assert res.validation.fit.dof == int(kept.sum()) - n_free
+
+
+def test_a_fit_that_does_not_converge_reports_its_residual(
+    plan: pm_pin.calibration.PosePlan,
+) -> None:
+    rng = np.random.default_rng(8)
+    sim = SimulatedMachine(random_machine(rng))
+    meas = sim.measure(_R(plan.angles), rng)
+    with pytest.raises(ConvergenceError) as info:
+        calibrate(meas, fix_weak=False, max_nfev=2)
+    err = info.value
+    # the residual is the whitened residual norm: between the converged fit's and the design's
+    model = ErrorModel()
+    ev0 = evaluate(model, np.zeros(len(model)), meas)
+    at_design = float(np.linalg.norm(weights(ev0, meas).apply(ev0.e)))
+    best = float(np.linalg.norm(calibrate(meas, fix_weak=False, loss="linear").whitened))
+    assert best <= err.residual <= at_design, (best, err.residual, at_design)
+    assert f"whitened residual norm {err.residual:.4g}" in str(err)
 
 
 def test_tilt_only_calibration(plan: pm_pin.calibration.PosePlan) -> None:

@@ -176,6 +176,32 @@ def test_unmodelled_error_exits_1(tmp_path: Path, capsys, planned: Path) -> None
     assert (tmp_path / "c.toml").exists()  # the calibrated machine is written all the same
 
 
+def test_keep_weak_fits_converge_and_name_what_they_cannot_fit(
+    tmp_path: Path, capsys, planned: Path
+) -> None:
+    R = rotation_xyz(*_plan_angles(planned).T)
+    for seed in range(4):
+        rng = np.random.default_rng(300 + seed)
+        meas = SimulatedMachine(random_machine(rng)).measure(R, rng)
+        path = write_measurements(tmp_path / f"m{seed}.csv", meas)
+        code, out, err = run(capsys, "calibrate", str(path), "--keep-weak", "--quiet")
+        assert code in (0, 1), err  # 2 would be a fit that did not converge
+        assert "did not converge" not in err
+        for leg in (1, 2, 3):
+            assert f"rod{leg} (rod {leg} length): known only to +-" in out, out
+            assert f"taken up by zero{leg}" in out
+            zero = next(line for line in out.splitlines() if line.startswith(f"zero{leg} "))
+            assert "effective (with rod" in zero, zero  # a value, not the part measured alone
+        code, out, _ = run(capsys, "calibrate", str(path), "--keep-weak", "--quiet", "--json")
+        d = json.loads(out)
+        reasons = {f["name"]: f for f in d["identifiability"]["fixed"]}
+        assert all(reasons[f"rod{i}"]["reason"] == "beyond the bound" for i in (1, 2, 3))
+        assert reasons["rod1"]["taken_up_by"] == ["zero1"]
+        zero1 = next(p for p in d["parameters"] if p["name"] == "zero1")
+        assert zero1["effective"] and zero1["fitted"] and not zero1["at_bound"]
+        assert d["at_bound"] == []
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [

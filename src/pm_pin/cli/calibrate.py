@@ -371,7 +371,8 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     fit.add_argument(
         "--keep-weak",
         action="store_true",
-        help="fit weakly seen combinations instead of fixing them",
+        help="fit weakly seen combinations instead of fixing them (as effective values; "
+        "those known to worse than a third of the fit's bound stay fixed, named)",
     )
     for flag, default, what in (
         ("--anchor-tol-mm", 0.5, "rail starts B_i [mm]"),
