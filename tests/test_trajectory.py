@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from pm_pin.rotations import euler_xyz, log_so3, rotation_xyz
+from pm_pin.errors import RateEstimateWarning
 from pm_pin.trajectory import (
     PAPER_MOTIONS,
+    RATE_COLUMNS,
+    check_rates,
     from_euler_xyz,
     from_rotations,
     from_spec,
@@ -126,3 +129,62 @@ def test_repeated_sample_times_are_refused() -> None:
     z = np.zeros((4, 3))
     with pytest.raises(ValueError, match="increase strictly"):
         from_euler_xyz(t, z, z, z)
+
+
+def _write(path, traj, rates: bool) -> None:  # type: ignore[no-untyped-def]
+    cols = ["t_s", "alpha_deg", "beta_deg", "gamma_deg"]
+    data = [traj.t[:, None], np.degrees(traj.euler_xyz)]
+    if rates:
+        cols += list(RATE_COLUMNS)
+        data += [traj.omega, traj.omega_dot]
+    np.savetxt(path, np.hstack(data), delimiter=",", header=",".join(cols), comments="")
+
+
+def test_load_csv_takes_the_files_own_rates(tmp_path) -> None:
+    traj = paper_motion("xyz", samples=21, profile="smooth")
+    path = tmp_path / "rates.csv"
+    _write(path, traj, rates=True)
+    back = load_csv(path)
+    np.testing.assert_allclose(back.omega_dot, traj.omega_dot, rtol=1e-15, atol=1e-15)
+    assert back.rate_error == 0.0
+    # some rate columns but not all: refused, naming the missing ones
+    text = path.read_text().replace("omega_dot_z_rad_s2", "spare")
+    path.write_text(text)
+    with pytest.raises(ValueError, match="not omega_dot_z_rad_s2"):
+        load_csv(path)
+
+
+def test_estimated_rates_carry_their_error(tmp_path) -> None:
+    """Angles only: the estimate tracks the true error (smooth) and flags a jump (linear)."""
+    for samples in (51, 401):
+        traj = paper_motion("xyz", samples=samples, profile="smooth")
+        path = tmp_path / f"smooth{samples}.csv"
+        _write(path, traj, rates=False)
+        back = load_csv(path)
+        true = np.max(np.abs(back.omega_dot - traj.omega_dot)) / np.max(np.abs(traj.omega_dot))
+        assert 0.5 * true < back.rate_error < 2.0 * true
+    linear = paper_motion("xyz", samples=401, profile="linear")
+    _write(tmp_path / "linear.csv", linear, rates=False)
+    assert load_csv(tmp_path / "linear.csv").rate_error > 0.2  # the ramp's ends: a step
+
+
+def test_check_rates_refuses_and_warns() -> None:
+    traj = paper_motion("xyz", samples=101, profile="smooth")
+    estimated = from_rotations(traj.t, traj.R, "sampled")  # ~5 %
+    check_rates(traj)  # exact rates: silent
+    with pytest.warns(RateEstimateWarning, match="sampled"):
+        check_rates(estimated)
+    with pytest.raises(ValueError, match="omega_dot_x_rad_s2"):
+        check_rates(estimated, max_error=0.01)
+    few = from_rotations(traj.t[:4], traj.R[:4])
+    assert few.rate_error == np.inf
+    with pytest.raises(ValueError, match="fewer than 5 samples"):
+        check_rates(few)
+
+
+def test_a_missing_trajectory_file_is_named_not_found(tmp_path) -> None:
+    with pytest.raises(ValueError, match="not found") as info:
+        from_spec(str(tmp_path / "missing.csv"))
+    assert "missing.csv" in str(info.value) and "unknown" not in str(info.value)
+    with pytest.raises(ValueError, match="unknown trajectory"):
+        from_spec("paper-w")

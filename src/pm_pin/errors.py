@@ -266,3 +266,18 @@ class InfeasiblePath(PmPinError, ValueError):
         self.axis = axis
         pose = "A, B, C = ({:.3f}, {:.3f}, {:.3f}) deg".format(*xyz_deg)
         super().__init__(f"infeasible path at s = {s:.4f} ({pose}): {detail}")
+
+
+class RateEstimateWarning(UserWarning):
+    """A trajectory's rates were estimated from its samples, with a notable error.
+
+    Attributes:
+        trajectory: The trajectory's name.
+        error: The estimated relative error of its rates [-]
+            (:attr:`pm_pin.trajectory.OrientationTrajectory.rate_error`).
+    """
+
+    def __init__(self, trajectory: str, error: float, message: str) -> None:
+        self.trajectory = trajectory
+        self.error = error
+        super().__init__(message)

@@ -18,6 +18,7 @@ with omega_xy = alpha' e_x + beta' Rx e_y (the rate of the frame Rx Ry).
 from __future__ import annotations
 
 import csv
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +49,16 @@ class OrientationTrajectory:
         omega: Angular velocity in the world frame [rad/s], ``(N, 3)``.
         omega_dot: Angular acceleration in the world frame [rad/s^2], ``(N, 3)``.
         name: A label for reports and file names.
+        rate_error: Estimated error of ``omega`` and ``omega_dot`` where they were
+            estimated from the orientations by finite differences: the largest
+            change when every other sample is dropped, relative to the largest
+            value (of omega or omega_dot, whichever is worse) [-]; 0 where the
+            rates are exact (formulas, or a file's own columns), ``inf`` where
+            too few samples leave no estimate.
+        omega_dot_before: Where the acceleration jumps at the samples (a timing
+            whose s'' is constant between them, as a time-optimal plan's), its
+            value just before each sample [rad/s^2], ``(N, 3)``; ``omega_dot`` is
+            then the value just after. ``None``: continuous, ``omega_dot`` is both.
     """
 
     t: FloatArray
@@ -55,6 +66,8 @@ class OrientationTrajectory:
     omega: FloatArray
     omega_dot: FloatArray
     name: str = "trajectory"
+    rate_error: float = 0.0
+    omega_dot_before: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -180,12 +193,36 @@ def _times(t: ArrayLike) -> FloatArray:
     return tt
 
 
+def _finite_difference_rates(tt: FloatArray, Rs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """omega [rad/s] and omega_dot [rad/s^2] of sampled orientations by finite differences."""
+    step = log_so3(Rs[1:] @ np.swapaxes(Rs[:-1], -1, -2)) / np.diff(tt)[:, None]
+    omega = np.empty((len(tt), 3))
+    omega[0], omega[-1] = step[0], step[-1]
+    h0, h1 = np.diff(tt)[:-1, None], np.diff(tt)[1:, None]
+    omega[1:-1] = (h1 * step[:-1] + h0 * step[1:]) / (h0 + h1)
+    return omega, np.gradient(omega, tt, axis=0)
+
+
+def _relative_change(full: FloatArray, half: FloatArray) -> float:
+    """max |full - half| / max |full| over the samples both have (0 / 0 counts as 0)."""
+    scale = float(np.max(np.abs(full)))
+    diff = float(np.max(np.abs(full - half)))
+    if scale == 0.0:
+        return 0.0 if diff == 0.0 else math.inf
+    return diff / scale
+
+
 def from_rotations(t: ArrayLike, R: ArrayLike, name: str = "sampled") -> OrientationTrajectory:
     """Trajectory from sampled orientations only; omega and omega_dot by finite differences.
 
     omega is taken from log(R_{k+1} R_k^T) / dt (second-order central
     differences inside, one-sided at the ends); omega_dot from
-    ``np.gradient`` of omega. Use dense samples.
+    ``np.gradient`` of omega. Their error is estimated by doing the same on
+    every other sample and comparing at the samples kept
+    (:attr:`OrientationTrajectory.rate_error`; ``inf`` below 5 samples): a
+    step in the acceleration (a bang-bang timing, the paper's linear ramps) is
+    smeared over the samples and shows up there. Use dense samples, or give
+    the rates (:func:`load_csv` reads them from a file's own columns).
     """
     tt = _times(t)
     Rs = validate.rotations(R, "R")
@@ -193,20 +230,45 @@ def from_rotations(t: ArrayLike, R: ArrayLike, name: str = "sampled") -> Orienta
         raise InvalidArgument(
             "t, R", f"need at least 3 samples: t (N,) and R (N, 3, 3), got {tt.shape}, {Rs.shape}"
         )
-    step = log_so3(Rs[1:] @ np.swapaxes(Rs[:-1], -1, -2)) / np.diff(tt)[:, None]
-    omega = np.empty((len(tt), 3))
-    omega[0], omega[-1] = step[0], step[-1]
-    h0, h1 = np.diff(tt)[:-1, None], np.diff(tt)[1:, None]
-    omega[1:-1] = (h1 * step[:-1] + h0 * step[1:]) / (h0 + h1)
-    omega_dot = np.gradient(omega, tt, axis=0)
-    return OrientationTrajectory(tt, Rs, omega, omega_dot, name)
+    omega, omega_dot = _finite_difference_rates(tt, Rs)
+    error = math.inf
+    if len(tt) >= 5:
+        w2, wd2 = _finite_difference_rates(tt[::2], Rs[::2])
+        error = max(_relative_change(omega[::2], w2), _relative_change(omega_dot[::2], wd2))
+    return OrientationTrajectory(tt, Rs, omega, omega_dot, name, error)
+
+
+#: Optional columns of a trajectory file: its exact angular velocity and acceleration.
+RATE_COLUMNS = (
+    "omega_x_rad_s",
+    "omega_y_rad_s",
+    "omega_z_rad_s",
+    "omega_dot_x_rad_s2",
+    "omega_dot_y_rad_s2",
+    "omega_dot_z_rad_s2",
+)
+#: Optional columns of a trajectory file with :data:`RATE_COLUMNS`: the angular
+#: acceleration just before each row, where it jumps there
+#: (:attr:`OrientationTrajectory.omega_dot_before`).
+BEFORE_COLUMNS = (
+    "omega_dot_before_x_rad_s2",
+    "omega_dot_before_y_rad_s2",
+    "omega_dot_before_z_rad_s2",
+)
 
 
 def load_csv(path: str | os.PathLike[str]) -> OrientationTrajectory:
     """Read a trajectory file: columns ``t_s, alpha_deg, beta_deg, gamma_deg``.
 
-    The angles are the paper's XYZ moving-axes angles; rates come from finite
-    differences (:func:`from_rotations`).
+    The angles are the paper's XYZ moving-axes angles. If the file also has
+    the columns of :data:`RATE_COLUMNS` (``omega_x_rad_s`` ... in the world
+    frame [rad/s], ``omega_dot_x_rad_s2`` ... [rad/s^2], as ``pm-pin plan
+    --out`` writes them), those are the rates, exactly; otherwise they come
+    from finite differences (:func:`from_rotations`), with their estimated
+    error in :attr:`OrientationTrajectory.rate_error`. A file with some of the
+    rate columns but not all is refused. With the rates, the columns of
+    :data:`BEFORE_COLUMNS` (the acceleration just before each row, where it
+    jumps there) are read too.
     """
     p = Path(path)
     try:
@@ -221,8 +283,22 @@ def load_csv(path: str | os.PathLike[str]) -> OrientationTrajectory:
     need = ("t_s", "alpha_deg", "beta_deg", "gamma_deg")
     if not rows or any(k not in rows[0] for k in need):
         raise ValueError(f"{p}: need a CSV header with columns {', '.join(need)}")
+    have = [k for k in RATE_COLUMNS if k in rows[0]]
+    if have and len(have) < len(RATE_COLUMNS):
+        missing = ", ".join(k for k in RATE_COLUMNS if k not in have)
+        raise ValueError(
+            f"{p}: has rate columns {', '.join(have)} but not {missing}: give all six "
+            "(exact rates) or none (rates by finite differences)"
+        )
+    before = [k for k in BEFORE_COLUMNS if k in rows[0]]
+    if before and (len(before) < len(BEFORE_COLUMNS) or not have):
+        raise ValueError(
+            f"{p}: columns {', '.join(before)} need all of {', '.join(BEFORE_COLUMNS)} "
+            f"and the rate columns {', '.join(RATE_COLUMNS)}"
+        )
+    columns = need + tuple(have) + tuple(before)
     try:
-        data = np.array([[float(r[k]) for k in need] for r in rows])
+        data = np.array([[float(r[k]) for k in columns] for r in rows])
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{p}: not a number in the trajectory ({exc})") from None
     if not np.all(np.isfinite(data)):
@@ -230,8 +306,51 @@ def load_csv(path: str | os.PathLike[str]) -> OrientationTrajectory:
         raise ValueError(f"{path}: NaN or infinity in the trajectory (data row {k + 1})")
     if len(data) < 3 or np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"{path}: need at least 3 rows with t_s increasing strictly")
-    R = rotation_xyz(*np.radians(data[:, 1:]).T)
+    R = rotation_xyz(*np.radians(data[:, 1:4]).T)
+    if have:
+        jump = data[:, 10:13] if before else None
+        return OrientationTrajectory(data[:, 0], R, data[:, 4:7], data[:, 7:10], p.stem, 0.0, jump)
     return from_rotations(data[:, 0], R, p.stem)
+
+
+#: Estimated rate error above which sizing warns [-].
+RATE_ERROR_WARN = 0.01
+#: Estimated rate error above which sizing refuses, by default [-].
+RATE_ERROR_MAX = 0.10
+
+
+def check_rates(
+    traj: OrientationTrajectory, max_error: float = RATE_ERROR_MAX, warn: float = RATE_ERROR_WARN
+) -> None:
+    """Refuse, or warn about, a trajectory whose rates are estimated with a notable error.
+
+    Sizing and planning read the angular velocity and acceleration; where those
+    were estimated from the samples (:attr:`OrientationTrajectory.rate_error`)
+    the result depends on the sampling. Past ``max_error`` [-] this raises a
+    ``ValueError`` saying how to fix it; past ``warn`` [-] it warns with a
+    :class:`~pm_pin.errors.RateEstimateWarning`.
+    """
+    import warnings
+
+    from pm_pin.errors import RateEstimateWarning
+
+    limit = validate.number(max_error, "max_error", lo=0.0)
+    err = traj.rate_error
+    if err <= min(warn, limit):
+        return
+    how = (
+        f"give the rates as columns {', '.join(RATE_COLUMNS)} (pm-pin plan --out writes them) "
+        "or sample the motion more densely"
+    )
+    est = "cannot be estimated (fewer than 5 samples)" if math.isinf(err) else f"is ~{err:.1%}"
+    what = (
+        f"trajectory {traj.name!r}: the error of its angular velocity and acceleration, "
+        f"estimated from {len(traj)} samples by finite differences (against every other "
+        f"sample), {est}"
+    )
+    if err > limit:
+        raise ValueError(f"{what}, over the {limit:.1%} allowed: {how}")
+    warnings.warn(RateEstimateWarning(traj.name, err, f"{what}: {how}"), stacklevel=2)
 
 
 def from_spec(
@@ -247,9 +366,16 @@ def from_spec(
     """
     if spec.startswith("paper-") and spec[len("paper-") :] in PAPER_MOTIONS:
         return paper_motion(spec[len("paper-") :], amplitude_deg, duration_s, samples, profile)
+    names = ", ".join(f"paper-{m}" for m in PAPER_MOTIONS)
     if os.path.isfile(spec):
         return load_csv(spec)
-    names = ", ".join(f"paper-{m}" for m in PAPER_MOTIONS)
+    if os.path.exists(spec):
+        raise ValueError(f"trajectory {spec!r} is a folder, not a CSV file")
+    if spec.lower().endswith(".csv") or os.sep in spec or "/" in spec:
+        raise ValueError(
+            f"trajectory file {spec!r} not found; give an existing CSV file (columns t_s, "
+            f"alpha_deg, beta_deg, gamma_deg) or one of {names}"
+        )
     raise ValueError(
         f"unknown trajectory {spec!r}: use one of {names} or the path of a CSV file with "
         "columns t_s, alpha_deg, beta_deg, gamma_deg"

@@ -7,10 +7,14 @@ checks each axis's torque and step rate (see that module for the formulas).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from pm_pin.drive.drive import Drive
 from pm_pin.drive.sizing import AxisSizing, SizingReport, plot_sizing, size_profile
+from pm_pin.trajectory import RATE_ERROR_MAX, check_rates
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.psus.mechanism import Mechanism
@@ -23,14 +27,55 @@ def size_drive(
     mech: Mechanism,
     traj: OrientationTrajectory,
     drive: Drive | None = None,
+    max_rate_error: float | None = RATE_ERROR_MAX,
 ) -> SizingReport:
     """Size the three axes of ``mech`` for trajectory ``traj`` with ``drive``.
 
     Rail friction comes from ``drive.rail_viscous`` and ``drive.rail_coulomb``;
     the inertia ratio uses each slider's effective mass at home (the diagonal
     of V^T M V on the constraint manifold).
+
+    Where the trajectory's rates were estimated from its samples (a CSV file
+    with angles only), their estimated error
+    (:attr:`~pm_pin.trajectory.OrientationTrajectory.rate_error`) must be at
+    most ``max_rate_error`` [-] (10 %), or this raises ``ValueError``; above
+    1 % it warns (:func:`pm_pin.trajectory.check_rates`); ``None`` skips the
+    check (for a caller that made it).
     """
+    if max_rate_error is not None:
+        check_rates(traj, max_rate_error)
     dyn = mech.dynamics()
-    prof = dyn.trajectory_forces(traj)
     m_eff = dyn.effective_inertia(mech.pinocchio().q_home)
-    return size_profile(prof, drive, m_eff, mech.params.payload_mass)
+    after = size_profile(dyn.trajectory_forces(traj), drive, m_eff, mech.params.payload_mass)
+    if traj.omega_dot_before is None:
+        return after
+    # the acceleration jumps at the samples: the demand just before each one counts too
+    jumped = replace(traj, omega_dot=traj.omega_dot_before, omega_dot_before=None)
+    before = size_profile(dyn.trajectory_forces(jumped), drive, m_eff, mech.params.payload_mass)
+    return _worse_side(after, before)
+
+
+def _worse_side(after: SizingReport, before: SizingReport) -> SizingReport:
+    """Per axis, the sizing of the side (just after or just before the samples) nearer failing."""
+    axes, timings = [], []
+    for i, (a, b) in enumerate(zip(after.axes, before.axes, strict=True)):
+        worse = (
+            b
+            if (b.torque_margin, -b.step_utilisation) < (a.torque_margin, -a.step_utilisation)
+            else a
+        )
+        axes.append(worse)
+        rep = before if worse is b else after
+        if rep.step_timing:
+            timings.append(rep.step_timing[i])
+    larger = np.abs(before.motor_torque) > np.abs(after.motor_torque)
+    return SizingReport(
+        axes,
+        after.drive,
+        after.trajectory,
+        after.payload_kg,
+        after.profile,
+        after.motor_speed,
+        np.where(larger, before.motor_torque, after.motor_torque),
+        timings,
+    )
