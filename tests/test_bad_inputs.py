@@ -529,7 +529,7 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ("size-samples", ["size", "--samples", "1"], 2, "argument --samples"),
     ("size-voltage", ["size", "--supply-voltage-v", "-1"], 2, "argument --supply-voltage-v"),
     ("size-motor", ["size", "--motor", "nema99"], 2, "unknown motor"),
-    ("size-trajectory", ["size", "--trajectory", "{tmp}/none.csv"], 2, "unknown trajectory"),
+    ("size-trajectory", ["size", "--trajectory", "{tmp}/none.csv"], 2, "none.csv' not found"),
     ("size-payload", ["size", "--payload-kg", "nan"], 2, "argument --payload-kg"),
     ("workspace-condition", ["workspace", "--max-condition", "nan"], 2, "argument --max-condition"),
     ("workspace-cone", ["workspace", "--u-joint-max-deg", "200"], 2, "argument --u-joint-max-deg"),

@@ -53,7 +53,7 @@ def test_plan_writes_csv_plot_and_text(tmp_path: Path, capsys) -> None:  # type:
         capsys, "plan", "--limits", "drive", "--grid", "100", "--out", str(out), "--plot", str(png)
     )
     assert code == 0, text
-    assert "with the drive limits" in text and "binding" in text
+    assert "under the drive limits" in text and "binding" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == 100
@@ -67,6 +67,40 @@ def test_plan_writes_csv_plot_and_text(tmp_path: Path, capsys) -> None:  # type:
         capsys, "plan", "--trajectory", str(out), "--limits", "drive", "--grid", "60"
     )
     assert code == 0, text
+
+
+@pytest.mark.parametrize("grid", ["400", "50"])
+def test_sizing_a_plans_csv_gives_the_plans_margin(grid: str, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """plan -> CSV -> size: the torque margin is 1 / the plan's torque utilisation (1 %)."""
+    out = tmp_path / "plan.csv"
+    code, text, _ = run(
+        capsys, "plan", "--limits", "drive", "--grid", grid, "--out", str(out), "--json"
+    )
+    assert code == 0, text
+    plan = json.loads(text)
+    util = plan["peak_utilisation"]["torque"]
+    assert util <= 1.0 and (grid != "400" or util > 0.99)  # at 400 points torque binds
+    rows = list(csv.DictReader(out.open()))
+    # the CSV holds the plan's own grid: its times, exactly
+    assert [float(r["t_s"]) for r in rows] == plan["grid"]["t_s"]
+    code, text, err = run(capsys, "size", "--trajectory", str(out), "--json")
+    assert code == 0, text + err
+    assert "warning" not in err  # exact rates from the file: nothing estimated
+    margin = min(a["torque_margin"] for a in json.loads(text)["axes"])
+    assert margin == pytest.approx(1.0 / util, rel=0.01)
+
+
+def test_s_ddot_is_the_segments_own(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Each row's s'' is that of the segment starting there: s'(k+1)^2 - s'(k)^2 = 2 s'' ds."""
+    out = tmp_path / "plan.csv"
+    code, text, _ = run(capsys, "plan", "--limits", "drive", "--grid", "400", "--out", str(out))
+    assert code == 0, text
+    rows = list(csv.DictReader(out.open()))
+    s = np.array([float(r["s"]) for r in rows])
+    sd = np.array([float(r["s_dot_per_s"]) for r in rows])
+    sdd = np.array([float(r["s_ddot_per_s2"]) for r in rows])
+    u = np.diff(sd**2) / (2 * np.diff(s))
+    np.testing.assert_allclose(sdd[:-1], u, rtol=1e-6, atol=1e-6 * np.max(np.abs(u)))
 
 
 def test_plan_from_waypoints(capsys) -> None:  # type: ignore[no-untyped-def]
@@ -84,11 +118,11 @@ def test_gcode_and_a_config_that_runs_it(tmp_path: Path, capsys) -> None:  # typ
     assert code == 1 and "[AXIS_A] MAX_VELOCITY" in err and "slows the program down" in err
     assert ngc.exists() and "G93" in ngc.read_text()
     cfg = tmp_path / "cfg"
-    code, out, err = run(
+    code, _out, err = run(
         capsys, "plan", "--grid", "80", "--gcode", str(ngc), "--linuxcnc", str(cfg)
     )
     assert code == 0, err
-    assert (cfg / "pm_pin.ini").exists() and "LinuxCNC configuration" in out
+    assert (cfg / "pm_pin.ini").exists() and "LinuxCNC configuration" in err  # a status line
     # the drive-only plan is faster than the exported joints allow
     code, _, err = run(
         capsys,

@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 
 from pm_pin import __version__
@@ -67,6 +68,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a flag refused by argparse (one line, status 2)
         return int(exc.code or 0)
     previous = signal.signal(signal.SIGTERM, _terminate)
+    shown = warnings.showwarning
+
+    def _warn_line(message: Warning | str, category: type[Warning], *rest: object) -> None:
+        text = str(message).splitlines()[0] if str(message) else category.__name__
+        sys.stderr.write(f"pm-pin {args.command}: warning: {text}\n")
+
+    warnings.showwarning = _warn_line  # one line, no source line, like the errors
     try:
         return int(args.func(args))
     except (PmPinError, ValueError, UsageError, OSError) as exc:
@@ -88,6 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 3
     finally:
+        warnings.showwarning = shown
         signal.signal(signal.SIGTERM, previous)
 
 

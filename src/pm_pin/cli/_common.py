@@ -26,6 +26,21 @@ class UsageError(Exception):
     """Bad input found after parsing."""
 
 
+def status(command: str, message: str) -> None:
+    """A status line on stderr (``pm-pin COMMAND: message``); stdout is for results only.
+
+    Every command reports the files it wrote, progress and warnings this way,
+    so that ``pm-pin ... --json > out.json`` keeps only the result.
+    """
+    sys.stderr.write(f"pm-pin {command}: {message}\n")
+    sys.stderr.flush()
+
+
+def wrote(command: str, path: object, what: str = "") -> None:
+    """The status line for a written file: ``pm-pin COMMAND: wrote PATH (what)``."""
+    status(command, f"wrote {path}" + (f" ({what})" if what else ""))
+
+
 def add_params_flag(p: argparse.ArgumentParser) -> None:
     """``--params FILE`` on a command that builds the mechanism."""
     p.add_argument(

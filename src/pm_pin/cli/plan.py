@@ -32,6 +32,7 @@ from pm_pin.cli._common import (
     number,
     output_file,
     output_folder,
+    wrote,
 )
 
 
@@ -72,11 +73,19 @@ def _csv(plan: Any) -> str:
     from pm_pin.planning.plot import grid_speed
     from pm_pin.rotations import euler_xyz
 
-    t, sd = grid_speed(plan)
-    _, _, sdd = plan.timing.state(t)
+    if plan.timing is plan.optimal:
+        # the grid points are the timing's own knots: their exact times, s' and the s'' of the
+        # segment that starts there (interpolated times, off by ~1e-7 s, can land in the
+        # segment before and carry its s'')
+        t, sd, sdd = plan.grid_t, plan.optimal.s_dot, plan.optimal.s_ddot
+        sdd_before = np.concatenate([sdd[:1], sdd[:-1]])  # that of the segment ending there
+    else:  # jerk-limited: s'' is continuous, so the time of each grid point may be interpolated
+        t, sd = grid_speed(plan)
+        _, _, sdd = plan.timing.state(t)
+        sdd_before = sdd
     ps = plan.path.evaluate(plan.grid)
     abc = np.degrees(euler_xyz(ps.R))
-    w, wd = ps.omega(sd), ps.omega_dot(sd, sdd)
+    w, wd, wd_before = ps.omega(sd), ps.omega_dot(sd, sdd), ps.omega_dot(sd, sdd_before)
     travel = plan.travel * 1e3
     rate = plan.dynamics.velocity(sd**2) * 1e3
     util = np.max(np.stack([np.max(u, axis=1) for u in plan.utilisation.values()]), axis=0)
@@ -97,6 +106,9 @@ def _csv(plan: Any) -> str:
             "omega_dot_x_rad_s2",
             "omega_dot_y_rad_s2",
             "omega_dot_z_rad_s2",
+            "omega_dot_before_x_rad_s2",
+            "omega_dot_before_y_rad_s2",
+            "omega_dot_before_z_rad_s2",
             "s1_mm",
             "s2_mm",
             "s3_mm",
@@ -112,7 +124,7 @@ def _csv(plan: Any) -> str:
         wr.writerow(
             [
                 *(repr(float(v)) for v in (t[k], plan.grid[k], sd[k], sdd[k], *abc[k], *w[k])),
-                *(repr(float(v)) for v in (*wd[k], *travel[k], *rate[k])),
+                *(repr(float(v)) for v in (*wd[k], *wd_before[k], *travel[k], *rate[k])),
                 plan.binding[k],
                 int(plan.binding_axis[k]),
                 repr(float(util[k])),
@@ -196,6 +208,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         for written in write_linuxcnc_config(args.linuxcnc, mech.params, drive, limits=machine):
             result.setdefault("linuxcnc_files", []).append(str(written))
+    for flag, name in (("out", "CSV"), ("gcode", "G-code"), ("plot", "plot")):
+        if getattr(args, flag):
+            wrote("plan", getattr(args, flag), name)
+    for written in result.get("linuxcnc_files", []):
+        wrote("plan", written, "LinuxCNC configuration with A/B/C limits for this program")
     if args.json:
         result["grid"] = {
             "s": plan.grid.tolist(),
@@ -215,8 +232,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _print_text(plan: Any, result: dict[str, Any], args: argparse.Namespace) -> None:
     lim = plan.limits
     d = lim.drive
+    which = {
+        "all": "every limit (the drive's, and the joint speed and acceleration of pm-pin "
+        "export linuxcnc)",
+        "drive": "the drive limits (motor, screw and step generator)",
+    }.get(lim.name, f"the {lim.name} limits")
     print(
-        f"{plan.path.name}: {plan.duration:.4f} s with the {lim.name} limits "
+        f"{plan.path.name}: {plan.duration:.4f} s under {which} "
         f"(motor {d.motor.name}, screw {d.screw.name}, {d.microsteps} microsteps, "
         f"{d.supply_voltage:g} V, safety factor {d.safety_factor:g}; {len(plan.grid)} grid points)"
     )
@@ -246,11 +268,6 @@ def _print_text(plan: Any, result: dict[str, Any], args: argparse.Namespace) -> 
             + "; max tracking error [um]: "
             + ", ".join(f"{v:.1f}" for v in sim["max_tracking_error_um"])
         )
-    for flag, name in (("out", "CSV"), ("gcode", "G-code"), ("plot", "plot")):
-        if getattr(args, flag):
-            print(f"wrote {getattr(args, flag)} ({name})")
-    for written in result.get("linuxcnc_files", []):
-        print(f"wrote {written} (LinuxCNC configuration with A/B/C limits for this program)")
 
 
 def register(sub: argparse._SubParsersAction[Parser]) -> None:

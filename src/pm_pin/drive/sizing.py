@@ -111,11 +111,24 @@ class SizingReport:
             "microsteps": d.microsteps,
             "supply_voltage_V": d.supply_voltage,
             "safety_factor": d.safety_factor,
+            "current_setting": d.current_setting,
+            "phase_current_peak_A": d.phase_current_peak,
+            "available_torque_from": self.available_torque_from(),
             "steps_per_mm": d.steps_per_mm,
             "screw_self_locking": d.screw.self_locking,
             "screw_efficiency": d.screw.efficiency,
             "axes": [asdict(a) for a in self.axes],
         }
+
+    def available_torque_from(self) -> str:
+        """In words, where ``available_torque_Nm`` comes from: the current setting it assumes."""
+        d = self.drive
+        setting = "peak" if d.current_setting == "peak" else "RMS"
+        return (
+            f"pull-out torque at {d.supply_voltage:g} V with the rated current "
+            f"{d.motor.rated_current:g} A set as the driver's {setting} current "
+            f"({d.phase_current_peak:.3g} A peak per phase)"
+        )
 
     def table(self) -> str:
         """A human-readable table, one row per axis."""
@@ -129,8 +142,9 @@ class SizingReport:
             f"{'axis':<5}{'peak_N':>8}{'rms_N':>8}{'rpm':>8}{'T_peak_Nm':>11}"
             f"{'T_worst_Nm':>11}{'T_avail_Nm':>11}{'margin':>8}{'steps/s':>10}{'step_use':>9}"
             f"{'J_ratio':>8}  result",
-            "(T_worst: the demand where the margin is smallest; T_avail: the pull-out torque "
-            "at that speed; margin = T_avail / (safety factor x |T_worst|))",
+            "(T_worst: the demand where the margin is smallest; T_avail: the "
+            f"{self.available_torque_from()}, at that speed; "
+            "margin = T_avail / (safety factor x |T_worst|))",
         ]
         for a in self.axes:
             lines.append(
