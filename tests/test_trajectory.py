@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pm_pin.rotations import euler_xyz, log_so3, rotation_xyz
 from pm_pin.errors import RateEstimateWarning
+from pm_pin.rotations import euler_xyz, log_so3, rotation_xyz
 from pm_pin.trajectory import (
     PAPER_MOTIONS,
     RATE_COLUMNS,
