@@ -23,6 +23,7 @@ LAYERS = {
     "": 0,  # the package itself: __version__ and lazy names (it imports only _compat)
     "__version__": 0,
     "_io": 0,
+    "_progress": 0,
     "_compat": 0,
     "errors": 0,
     "palette": 0,

@@ -10,9 +10,10 @@
 A grid, LHS or Sobol study evaluates every candidate not already in the store
 (so ``resume=True`` after an interruption evaluates only what is missing); an
 optimiser (:mod:`pm_pin.study.optimize`) asks for a generation of trials,
-evaluates it, tells the results and asks again. A tqdm progress bar on stderr
-shows designs/s and the time left (off when stderr is not a terminal, or with
-``progress=False``).
+evaluates it, tells the results and asks again. Progress goes to stderr: a
+tqdm bar with designs/s and the time left on a terminal, a heartbeat line
+(done / total, elapsed, time left) every 10 s elsewhere; none with
+``progress=False``.
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ def run_study(
         engine: Where to evaluate (default: :class:`InProcessEngine`).
         resume: Continue ``out`` (written by the same spec and version), skipping
             the candidates it holds; without it an existing ``out`` is refused.
-        progress: Progress bar on stderr; ``None``: when stderr is a terminal.
+        progress: Progress on stderr (``None`` or ``True``): a bar on a terminal, else a
+            heartbeat line every 10 s; ``False``: none.
         batch: Candidates per task (default: 1 in-process; on Dask, enough tasks
             for 4 per worker, at most 16 candidates each).
         on_batch: ``on_batch(done, todo)`` after each finished batch.

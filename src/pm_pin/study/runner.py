@@ -8,7 +8,6 @@ the rows and keeps the :class:`StudyRun` counts; the samplers
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -86,19 +85,10 @@ class StudyRun:
 
 
 def progress_bar(total: int, initial: int, enabled: bool | None) -> Any:
-    from tqdm import tqdm
+    """The run's progress: a bar on a terminal, a heartbeat line on stderr otherwise."""
+    from pm_pin._progress import progress
 
-    show = sys.stderr.isatty() if enabled is None else enabled
-    return tqdm(
-        total=total,
-        initial=initial,
-        disable=not show,
-        file=sys.stderr,
-        desc="study",
-        unit=" designs",
-        smoothing=0.1,
-        dynamic_ncols=True,
-    )
+    return progress(total, "study", "designs", enabled=enabled, initial=initial)
 
 
 class Runner:

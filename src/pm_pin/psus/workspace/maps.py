@@ -25,7 +25,6 @@ refuse, with the estimate, past ``max_bytes``.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -257,12 +256,10 @@ def _grid(lo: float, hi: float, step: float, periodic: bool = False) -> FloatArr
 
 
 def _progress(total: int, enabled: bool, desc: str) -> Any:
-    from tqdm import tqdm
+    from pm_pin._progress import progress
 
-    # disable=None: on a terminal only, so logs get no carriage returns
-    return tqdm(
-        total=total, disable=None if enabled else True, file=sys.stderr, desc=desc, unit="poses"
-    )
+    # a bar on a terminal, a heartbeat line every few seconds in a log
+    return progress(total, desc, "poses", enabled=enabled)
 
 
 #: Coarsest grid step accepted [deg]: a coarser grid misses whole regions (at 90 deg
@@ -429,7 +426,8 @@ def workspace_map(
         azimuth_range: phi range [rad]; a full turn is sampled without repeating 2 pi.
         tilt_range: theta range [rad], ends included.
         torsion_range: sigma range [rad], ends included.
-        progress: Show a tqdm progress bar on stderr (on a terminal only).
+        progress: Report progress on stderr: a tqdm bar on a terminal, else a heartbeat
+            line every 10 s (:func:`pm_pin._progress.progress`).
         all_checks: Run the clearance and conditioning checks on every pose; by
             default they run only where reach, rails and joints pass, which gives
             the same map faster.

@@ -67,7 +67,8 @@ def workspace_summary(
         limits: The limits (default :class:`WorkspaceLimits`).
         tilt_box_deg: Tilt range of the map [deg] (its upper end bounds the tilt searches).
         torsion_box_deg: Torsion range of the map [deg].
-        progress: tqdm progress bar on stderr (on a terminal only).
+        progress: Report progress on stderr: a tqdm bar on a terminal, else a heartbeat
+            line every 10 s (:func:`pm_pin._progress.progress`).
         max_bytes: Memory budget [bytes] of the grid scan: the grid's statistics are
             streamed (:func:`~pm_pin.psus.workspace.maps.map_digest`), so memory grows
             with the square of 1 / resolution; past the budget the call is refused
