@@ -155,7 +155,7 @@ def test_errors_exit_with_one_line(capsys, argv: list[str], code: int, match: st
 
 def test_view_writes_one_html_file(tmp_path: Path, capsys) -> None:
     out_file = tmp_path / "cassie.html"
-    code, out, _ = run(
+    code, out, err = run(
         capsys,
         "view",
         *_files(EPR / "cassie_like"),
@@ -164,7 +164,7 @@ def test_view_writes_one_html_file(tmp_path: Path, capsys) -> None:
         "--html",
         str(out_file),
     )
-    assert code == 0 and str(out_file) in out
+    assert code == 0 and str(out_file) in err and "wrote" not in out
     html = out_file.read_text(encoding="utf-8")
     assert "MeshCat.Viewer" in html and "pm_pin: onshape" in html
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cassie.html"]

@@ -103,7 +103,8 @@ def test_reproduce_writes_csv_and_png(tmp_path) -> None:
         check=True,
         timeout=120,
     )
-    assert "wrote to" in proc.stdout and "B3C3" in proc.stdout
+    assert "B3C3" in proc.stdout and "B3C3" not in proc.stderr  # the table is the result
+    assert "pm-pin reproduce: wrote " in proc.stderr and "wrote" not in proc.stdout  # status
     mech = pm_pin.Mechanism()
     for name in ("x", "y", "z", "xyz"):
         rows = list(csv.DictReader((out / f"paper_{name}.csv").open()))
@@ -192,8 +193,8 @@ def test_verify_text_and_pose(capsys) -> None:
 def test_export_urdf_matches_committed_description(tmp_path, capsys) -> None:
     from pathlib import Path
 
-    code, out, _ = run(capsys, "export", "urdf", str(tmp_path / "d"))
-    assert code == 0 and "pm_pin.urdf" in out
+    code, out, err = run(capsys, "export", "urdf", str(tmp_path / "d"))
+    assert code == 0 and "pm_pin.urdf" in err and out == ""  # a status line, on stderr
     committed = Path(__file__).resolve().parents[1] / "description"
     for name in ("pm_pin.urdf", "pm_pin.yaml"):
         assert (tmp_path / "d" / name).read_text() == (committed / name).read_text()
@@ -201,8 +202,8 @@ def test_export_urdf_matches_committed_description(tmp_path, capsys) -> None:
 
 def test_view_html(tmp_path, capsys) -> None:
     path = tmp_path / "anim.html"
-    code, out, _ = run(capsys, "view", "--html", str(path), "--trajectory", "paper-y")
-    assert code == 0 and "wrote" in out
+    code, out, err = run(capsys, "view", "--html", str(path), "--trajectory", "paper-y")
+    assert code == 0 and "pm-pin view: wrote" in err and "wrote" not in out
     text = path.read_text()
     assert text.lstrip().lower().startswith("<!doctype html") or "<html" in text[:500].lower()
     assert len(text) > 100_000  # the viewer is inline: no network needed
@@ -255,8 +256,8 @@ def test_export_mjcf_loads_in_pinocchio(tmp_path, capsys) -> None:
     import pinocchio as pin
 
     path = tmp_path / "pm.xml"
-    code, out, _ = run(capsys, "export", "mjcf", str(path))
-    assert code == 0 and "wrote" in out
+    code, out, err = run(capsys, "export", "mjcf", str(path))
+    assert code == 0 and "pm-pin export mjcf: wrote" in err and out == ""
     model = pin.buildModelFromMJCF(str(path))
     mech = pm_pin.Mechanism()
     p = mech.params

@@ -40,3 +40,41 @@ def test_an_estimated_rate_warns_in_one_line(tmp_path: Path, capsys) -> None:  #
         capsys, "size", "--trajectory", str(path), "--max-rate-error-percent", "1"
     )
     assert code == 2 and "--max-rate-error-percent" in err and err.count("\n") == 1
+
+
+def test_status_on_stderr_results_on_stdout(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """size --plot and workspace --plot report their files the same way: on stderr."""
+    for argv in (
+        ["size", "--json", "--plot", str(tmp_path / "size.png")],
+        ["workspace", "--resolution-deg", "6", "--json", "--plot", str(tmp_path / "ws.png")],
+    ):
+        code, out, err = run(capsys, *argv)
+        assert code == 0, err
+        json.loads(out)  # stdout holds only the result
+        assert f"pm-pin {argv[0]}: wrote {argv[-1]}" in err
+
+
+def test_no_command_prints_a_status_line_on_stdout() -> None:
+    import pm_pin.cli
+
+    folder = Path(pm_pin.cli.__file__).parent
+    for path in folder.glob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        for needle in ('print(f"wrote', 'print(f"created folder', "print(f'wrote"):
+            assert needle not in text, f"{path.name}: use _common.wrote / status (stderr)"
+
+
+def test_the_sizing_legend_covers_no_curve() -> None:
+    """The left panel's legend lies outside the torque-speed axes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from pm_pin import Mechanism
+    from pm_pin.drive.sizing import sizing_figure
+    from pm_pin.machine.sizing import size_drive
+
+    fig = sizing_figure(size_drive(Mechanism(), paper_motion("xyz", samples=101)))
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    ax = fig.axes[0]
+    box, legend = ax.get_window_extent(renderer), ax.get_legend().get_window_extent(renderer)
+    assert legend.y1 <= box.y0 or legend.x0 >= box.x1, (legend, box)

@@ -35,6 +35,8 @@ from pm_pin.cli._common import (
     number,
     output_file,
     output_folder,
+    status,
+    wrote,
 )
 
 
@@ -137,7 +139,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"{q[2]:>10.4f}"
         )
     for p in written:
-        print(f"wrote {p}")
+        wrote("calibrate plan", p)
     if not written:
         print("(give --csv FILE and --ngc FILE to write the plan and its G-code program)")
     return 0
@@ -291,9 +293,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         print(f"outlier poses (left out of the chi-squared test): {', '.join(result.outliers)}")
     print(result.validation.report())
     if created:
-        print(f"created folder {args.export}")
+        status("calibrate", f"created folder {args.export}")
     for p in written:
-        print(f"wrote {p}")
+        wrote("calibrate", p)
     if args.out:
         print(f"next: pm-pin export linuxcnc DIR --params {args.out} (or any command's --params)")
     return 0 if ok else 1

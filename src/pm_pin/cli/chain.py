@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pm_pin.cli._common import Parser, UsageError, finite
+from pm_pin.cli._common import Parser, UsageError, finite, wrote
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.chain.model import ChainModel
@@ -189,7 +189,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     title = f"pm_pin: {cm.model.name}"
     if args.html:
         path = write_html(args.html, cm, Q, times, title=title)
-        print(f"wrote {path} (self-contained; open it in any browser)")
+        wrote("chain view", path, "self-contained; open it in any browser")
         return 0
     import meshcat
 

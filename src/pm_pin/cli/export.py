@@ -14,6 +14,8 @@ from pm_pin.cli._common import (
     number,
     output_file,
     output_folder,
+    status,
+    wrote,
 )
 
 
@@ -31,12 +33,14 @@ def _cmd_export_urdf(args: argparse.Namespace) -> int:
     PsusModel.from_strings(urdf_string(mech.params, velocity, effort), closure_yaml(mech.params))
     urdf, yaml = write_description(mech.params, args.dir, velocity, effort)
     if created:
-        print(f"created folder {args.dir}")
-    print(
-        f"wrote {urdf} (plain URDF, the spanning tree; slider limits {velocity * 1e3:.1f} mm/s, "
-        f"{effort:.1f} N from the drive)"
+        status("export urdf", f"created folder {args.dir}")
+    wrote(
+        "export urdf",
+        urdf,
+        f"plain URDF, the spanning tree; slider limits {velocity * 1e3:.1f} mm/s, "
+        f"{effort:.1f} N from the drive",
     )
-    print(f"wrote {yaml} (loop closures and home configuration)")
+    wrote("export urdf", yaml, "loop closures and home configuration")
     return 0
 
 
@@ -46,9 +50,11 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     output_file(args.file, "FILE")
     mech = load_mechanism(args)
     path = write_mjcf(mech.params, args.file, actuator=args.actuator)
-    print(
-        f"wrote {path} (MJCF: same bodies, closures as <connect> equalities, {args.actuator} "
-        "actuators on the sliders)"
+    wrote(
+        "export mjcf",
+        path,
+        f"MJCF: same bodies, closures as <connect> equalities, {args.actuator} "
+        "actuators on the sliders",
     )
     return 0
 
@@ -71,9 +77,9 @@ def _cmd_export_linuxcnc(args: argparse.Namespace) -> int:
         min_ferror_mm=args.min_ferror_mm,
     )
     if created:
-        print(f"created folder {args.dir}")
+        status("export linuxcnc", f"created folder {args.dir}")
     for p in paths:
-        print(f"wrote {p}")
+        wrote("export linuxcnc", p)
     comp = next((p for p in paths if p.suffix == ".comp"), None)
     ini = next((p for p in paths if p.suffix == ".ini"), None)
     print(f"next: sudo halcompile --install {comp} && linuxcnc {ini}")

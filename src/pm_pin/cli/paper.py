@@ -13,6 +13,8 @@ from pm_pin.cli._common import (
     number,
     output_file,
     output_folder,
+    status,
+    wrote,
 )
 
 
@@ -33,16 +35,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     print(f"The paper's Fig. 5 on {mech!r}:")
     print(res.table())
     for folder in res.created_folders:
-        print(f"\ncreated folder {folder}")
-    print(f"\nwrote to {res.out_dir.resolve()}/:")
+        status("reproduce", f"created folder {folder}")
     for m in res.motions.values():
-        print(f"  {m.csv_path.name}  {m.png_path.name}")
+        wrote("reproduce", m.csv_path, f"slider travels of {m.trajectory.name}")
+        wrote("reproduce", m.png_path, f"plot of {m.trajectory.name}")
     if res.figure_path is not None:
-        print(f"  {res.figure_path.name} (all four motions)")
+        wrote("reproduce", res.figure_path, "all four motions")
     if res.html_path is not None:
-        print(f"  {res.html_path.name} (animation of the combined motion; open it in a browser)")
+        wrote("reproduce", res.html_path, "animation of the combined motion; open it in a browser")
     if res.engines_path is not None:
-        print(f"  {res.engines_path.name} (closed form against MuJoCo, the paper's Fig. 5 vs 6)")
+        wrote("reproduce", res.engines_path, "closed form against MuJoCo, the paper's Fig. 5 vs 6")
     if res.engines_max_difference_mm is not None:
         print(
             f"closed form vs MuJoCo: largest slider travel difference "
@@ -66,7 +68,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     overlays = Overlays(rail_margin_m=args.rail_margin_mm * 1e-3)
     if args.html:
         path = write_html(args.html, traj, mech, overlays)
-        print(f"wrote {path} (self-contained; open it in any browser, FILE#t=0.5 pauses at 0.5 s)")
+        wrote("view", path, "self-contained; open it in any browser, FILE#t=0.5 pauses at 0.5 s")
         return 0
 
     def stop(signum: int, frame: object) -> None:

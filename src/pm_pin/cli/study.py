@@ -13,7 +13,7 @@ import signal
 import sys
 from typing import Any
 
-from pm_pin.cli._common import Parser, UsageError
+from pm_pin.cli._common import Parser, UsageError, wrote
 from pm_pin.errors import InvalidArgument
 
 #: Library argument names that are flags of ``study run`` (their errors name the flag).
@@ -100,7 +100,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         raise _as_usage(exc) from None
     print(report.text())
     for path in report.files:
-        print(f"wrote {path}")
+        wrote("study report", path)
     return 0 if len(report.front) or (report.feasible and not report.objectives) else 1
 
 

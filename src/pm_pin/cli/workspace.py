@@ -14,6 +14,7 @@ from pm_pin.cli._common import (
     load_mechanism,
     number,
     output_file,
+    wrote,
 )
 
 
@@ -70,7 +71,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
         )
         print(f"  global conditioning index (GCI): {summary['gci']:.4f}")
     if args.plot:
-        sys.stderr.write(f"wrote {args.plot}\n")
+        wrote("workspace", args.plot, "polar tilt map and torsion plot")
     return 0
 
 

@@ -249,14 +249,20 @@ def _step_utilisations(r: StepTimingReport) -> dict[str, float]:
 
 
 def plot_sizing(report: SizingReport, path: str | os.PathLike[str]) -> None:
-    """A PNG of every limit ``size`` checks, the binding one marked, per axis.
+    """Write :func:`sizing_figure` of ``report`` to ``path`` as PNG."""
+    write_png(sizing_figure(report), path)
+
+
+def sizing_figure(report: SizingReport) -> Any:
+    """A figure of every limit ``size`` checks, the binding one marked, per axis.
 
     Left: the torque-speed plane, with the pull-out curve, the same divided by
     the safety factor, the step generator's speed limit (its step rate through
     the screw and microstepping) and each axis's demand, the sample that binds
     it starred. Right: each limit's use per axis, demand / limit (1 = the limit;
     torque: safety factor x |T| / T_available at the worst sample), the binding
-    one per axis outlined.
+    one per axis outlined. The legend of the curves sits under the left
+    panel, off the curves.
     """
     from matplotlib.figure import Figure  # no pyplot: the user's backend is left alone
 
@@ -267,7 +273,7 @@ def plot_sizing(report: SizingReport, path: str | os.PathLike[str]) -> None:
     w = np.linspace(0.0, w_top, 400)
     T = d.pullout_torque(w)
     rpm = w * 60 / (2 * math.pi)
-    fig = Figure(figsize=(13, 5))
+    fig = Figure(figsize=(13, 6))
     ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 2]})
     current = "peak" if d.current_setting == "peak" else "RMS"
     ax.plot(
@@ -328,7 +334,8 @@ def plot_sizing(report: SizingReport, path: str | os.PathLike[str]) -> None:
     else:
         ax.set_ylim(0, top)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
+    # under the panel: inside it, any corner covers the pull-out curve or the demand
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)
 
     names = ["torque", "step rate", "acceleration", "direction change"]
     x = np.arange(len(names))
@@ -350,6 +357,13 @@ def plot_sizing(report: SizingReport, path: str | os.PathLike[str]) -> None:
     ax2.set_ylabel("demand / limit")
     ax2.set_title("Every limit size checks (outlined: the binding one)", fontsize=10)
     ax2.grid(True, axis="y", alpha=0.3)
-    ax2.legend(fontsize=8)
+    from matplotlib.patches import Patch  # plain swatches: a binding bar's outline is no key
+
+    ax2.legend(
+        handles=[
+            Patch(color=leg_colour(i), label=f"axis {a.axis}") for i, a in enumerate(report.axes)
+        ],
+        fontsize=8,
+    )
     fig.tight_layout()
-    write_png(fig, path)
+    return fig
