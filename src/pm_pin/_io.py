@@ -9,9 +9,24 @@ from pathlib import Path
 from typing import Any
 
 
+def _named(exc: OSError, target: Path) -> OSError:
+    """The same error naming the file the caller asked for, not the temporary file."""
+    return type(exc)(exc.errno, exc.strerror or str(exc), os.fspath(target))
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    An ``OSError`` names ``path`` (not the temporary file).
+    """
     p = Path(path)
+    try:
+        _atomic_write(p, data)
+    except OSError as exc:
+        raise _named(exc, p) from None
+
+
+def _atomic_write(p: Path, data: bytes) -> None:
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
     try:
@@ -78,10 +93,16 @@ class OutputSet:
         self.created_folders: list[Path] = []
 
     def add_bytes(self, path: str | os.PathLike[str], data: bytes) -> Path:
-        """Stage ``data`` for ``path``; returns the path it will have."""
+        """Stage ``data`` for ``path``; returns the path it will have (an ``OSError`` names it)."""
         target = Path(path)
         if target.is_dir():
             raise IsADirectoryError(f"{target} is a folder, not a file")
+        try:
+            return self._stage(target, data)
+        except OSError as exc:
+            raise _named(exc, target) from None
+
+    def _stage(self, target: Path, data: bytes) -> Path:
         fd, tmp = tempfile.mkstemp(
             dir=_existing_ancestor(target), prefix=f".{target.name}.", suffix=".tmp"
         )
@@ -107,11 +128,14 @@ class OutputSet:
         """Create the missing folders and move every staged file into place; returns the paths."""
         out = []
         for tmp, target in self._staged:
-            folder = target.parent
-            if not folder.exists():
-                folder.mkdir(parents=True)
-                self.created_folders.append(folder)
-            os.replace(tmp, target)
+            try:
+                folder = target.parent
+                if not folder.exists():
+                    folder.mkdir(parents=True)
+                    self.created_folders.append(folder)
+                os.replace(tmp, target)
+            except OSError as exc:
+                raise _named(exc, target) from None
             out.append(target)
         self._staged.clear()
         return out

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pm_pin.drive._presets import Presets
+
 FloatArray = NDArray[np.float64]
 
 
@@ -148,35 +150,38 @@ class StepperMotor:
 
 
 #: Motor presets, each with its source. Values per phase.
-MOTORS: dict[str, StepperMotor] = {
-    "nema17-42byg228": StepperMotor(
-        "nema17-42byg228",
-        holding_torque=0.196,
-        rated_current=0.4,
-        resistance=30.0,
-        inductance=0.023,
-        rotor_inertia=22e-7,
-        source="Mosaic Industries STEPMOT-1 (42BYG228) specification page: 2000 g cm, "
-        "12 V 400 mA, 30 ohm, 23 mH, 22 g cm^2 (a unipolar 6-wire motor, one half-winding)",
-    ),
-    "nema17-17hs19-2004s1": StepperMotor(
-        "nema17-17hs19-2004s1",
-        holding_torque=0.59,
-        rated_current=2.0,
-        resistance=1.4,
-        inductance=0.0030,
-        rotor_inertia=82e-7,
-        source="STEPPERONLINE 17HS19-2004S1 listing: 59 N cm, 2.0 A, 1.4 ohm; 3.0 mH and "
-        "82 g cm^2 as printed on the vendor's datasheet (check your unit's sheet)",
-    ),
-    "nema23-23cs22c-400z": StepperMotor(
-        "nema23-23cs22c-400z",
-        holding_torque=2.2,
-        rated_current=4.0,
-        resistance=0.41,
-        inductance=0.0020,
-        rotor_inertia=480e-7,
-        source="Cloudray 23CS22C-400Z manual: 2.2 N m, 4.0 A, 0.41 ohm, 2.0 mH; rotor "
-        "inertia not given there, 480 g cm^2 assumed (typical of 76 mm NEMA 23 motors)",
-    ),
-}
+MOTORS: Presets[StepperMotor] = Presets(
+    "motor",
+    {
+        "nema17-42byg228": StepperMotor(
+            "nema17-42byg228",
+            holding_torque=0.196,
+            rated_current=0.4,
+            resistance=30.0,
+            inductance=0.023,
+            rotor_inertia=22e-7,
+            source="Mosaic Industries STEPMOT-1 (42BYG228) specification page: 2000 g cm, "
+            "12 V 400 mA, 30 ohm, 23 mH, 22 g cm^2 (a unipolar 6-wire motor, one half-winding)",
+        ),
+        "nema17-17hs19-2004s1": StepperMotor(
+            "nema17-17hs19-2004s1",
+            holding_torque=0.59,
+            rated_current=2.0,
+            resistance=1.4,
+            inductance=0.0030,
+            rotor_inertia=82e-7,
+            source="STEPPERONLINE 17HS19-2004S1 listing: 59 N cm, 2.0 A, 1.4 ohm; 3.0 mH and "
+            "82 g cm^2 as printed on the vendor's datasheet (check your unit's sheet)",
+        ),
+        "nema23-23cs22c-400z": StepperMotor(
+            "nema23-23cs22c-400z",
+            holding_torque=2.2,
+            rated_current=4.0,
+            resistance=0.41,
+            inductance=0.0020,
+            rotor_inertia=480e-7,
+            source="Cloudray 23CS22C-400Z manual: 2.2 N m, 4.0 A, 0.41 ohm, 2.0 mH; rotor "
+            "inertia not given there, 480 g cm^2 assumed (typical of 76 mm NEMA 23 motors)",
+        ),
+    },
+)

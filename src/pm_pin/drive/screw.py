@@ -20,6 +20,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pm_pin.drive._presets import Presets
+
 FloatArray = NDArray[np.float64]
 
 STEEL_DENSITY = 7850.0  # [kg/m^3]
@@ -161,16 +163,19 @@ class LeadScrew:
 
 
 #: Screw presets: common 8 mm and 12 mm trapezoidal screws and 12/16 mm ball screws.
-SCREWS: dict[str, LeadScrew] = {
-    "tr8x2": LeadScrew("tr8x2", lead=0.002, diameter=0.008, friction=0.15, length=0.25),
-    "tr8x8": LeadScrew("tr8x8", lead=0.008, diameter=0.008, friction=0.15, length=0.25),
-    "tr12x3": LeadScrew(
-        "tr12x3", lead=0.003, diameter=0.012, friction=0.15, length=0.25, pitch=0.003
-    ),
-    "sfu1204": LeadScrew(
-        "sfu1204", lead=0.004, diameter=0.012, kind="ball", length=0.25, preload_torque=0.01
-    ),
-    "sfu1605": LeadScrew(
-        "sfu1605", lead=0.005, diameter=0.016, kind="ball", length=0.25, preload_torque=0.02
-    ),
-}
+SCREWS: Presets[LeadScrew] = Presets(
+    "lead screw",
+    {
+        "tr8x2": LeadScrew("tr8x2", lead=0.002, diameter=0.008, friction=0.15, length=0.25),
+        "tr8x8": LeadScrew("tr8x8", lead=0.008, diameter=0.008, friction=0.15, length=0.25),
+        "tr12x3": LeadScrew(
+            "tr12x3", lead=0.003, diameter=0.012, friction=0.15, length=0.25, pitch=0.003
+        ),
+        "sfu1204": LeadScrew(
+            "sfu1204", lead=0.004, diameter=0.012, kind="ball", length=0.25, preload_torque=0.01
+        ),
+        "sfu1605": LeadScrew(
+            "sfu1605", lead=0.005, diameter=0.016, kind="ball", length=0.25, preload_torque=0.02
+        ),
+    },
+)

@@ -84,6 +84,13 @@ MAX_AS_BUILT_OFFSET_M = 0.05
 MAX_RAIL_TILT_RAD = math.radians(20.0)
 
 
+def _mm_number(value: Any) -> float:
+    """A number given to :meth:`MechanismParams.from_mm`: refuses text and booleans."""
+    if isinstance(value, str | bool):
+        raise TypeError(value)
+    return float(value)
+
+
 @dataclass(frozen=True)
 class MechanismParams:
     """Geometry, working mode and inertial parameters of the 3-PSU/S mechanism.
@@ -264,17 +271,23 @@ class MechanismParams:
             if key not in known:
                 known_list = ", ".join(sorted(known))
                 raise InvalidParameters(key, f"unknown parameter; known: {known_list}")
-            if key in _LENGTHS:
-                out[key] = _UNITS["_mm"][0](float(value))
-            elif key == "payload_com":
-                out[key] = tuple(_UNITS["_mm"][0](float(v)) for v in value)
-            elif key in _ANGLES:
-                out[key] = tuple(_UNITS["_deg"][0](float(v)) for v in value)
-            elif key in AS_BUILT_FIELDS:
-                unit = _UNITS["_mm" if AS_BUILT_FIELDS[key][1] == "length" else "_deg"]
-                out[key] = _nested_map(value, lambda v, f=unit[0]: f(float(v)))
-            else:
-                out[key] = value
+            try:
+                if key in _LENGTHS:
+                    out[key] = _UNITS["_mm"][0](_mm_number(value))
+                elif key == "payload_com":
+                    out[key] = tuple(_UNITS["_mm"][0](_mm_number(v)) for v in value)
+                elif key in _ANGLES:
+                    out[key] = tuple(_UNITS["_deg"][0](_mm_number(v)) for v in value)
+                elif key in AS_BUILT_FIELDS:
+                    unit = _UNITS["_mm" if AS_BUILT_FIELDS[key][1] == "length" else "_deg"]
+                    out[key] = _nested_map(value, lambda v, f=unit[0]: f(_mm_number(v)))
+                else:
+                    out[key] = value
+            except (TypeError, ValueError):
+                unit = "mm" if key in _LENGTHS or key == "payload_com" else "deg"
+                raise InvalidParameters(
+                    key, f"must be a number [{unit}] (or numbers, for a triple), got {value!r}"
+                ) from None
         return cls(**out)
 
     @property
