@@ -30,7 +30,7 @@ from pm_pin.cli import (
     study,
     workspace,
 )
-from pm_pin.cli._common import Parser, UsageError
+from pm_pin.cli._common import Parser, UsageError, unknown_flag
 from pm_pin.errors import PmPinError
 
 #: The command modules, in the order ``pm-pin --help`` lists them.
@@ -63,8 +63,13 @@ def _terminate(signum: int, frame: object) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pm-pin``; returns the exit status."""
     parser = build_parser()
+    tokens = sys.argv[1:] if argv is None else list(argv)
+    bad_flag = unknown_flag(parser, tokens)
+    if bad_flag is not None:
+        sys.stderr.write(bad_flag + "\n")
+        return 2
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(tokens)
     except SystemExit as exc:  # --help, or a flag refused by argparse (one line, status 2)
         return int(exc.code or 0)
     previous = signal.signal(signal.SIGTERM, _terminate)

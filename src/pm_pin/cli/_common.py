@@ -22,6 +22,44 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def unknown_flag(parser: argparse.ArgumentParser, argv: Sequence[str]) -> str | None:
+    """The error for the first ``--flag`` its (sub)command does not know, with the closest one.
+
+    argparse reports a mistyped flag under a subcommand as ``pm-pin: error:
+    unrecognized arguments``, or only that a required flag is missing; this
+    names the subcommand and suggests the flag meant (``difflib``), e.g.
+    ``pm-pin ik: error: unknown flag --xzy (did you mean --xyz?)``.
+    Returns ``None`` when every flag is known (argparse then does the rest).
+    """
+    import difflib
+
+    current = parser
+    for token in argv:
+        if token == "--":
+            break
+        subs = _subcommands(current)
+        if token in subs:
+            current = subs[token]
+            continue
+        if not token.startswith("--") or len(token) == 2:
+            continue
+        flag = token.split("=", 1)[0]
+        known = [o for o in current._option_string_actions if o.startswith("--")]
+        if flag in known or [o for o in known if o.startswith(flag)]:
+            continue  # exact, or an abbreviation argparse accepts (or reports as ambiguous)
+        close = difflib.get_close_matches(flag, known, n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        return f"{current.prog}: error: unknown flag {flag}{hint} (see {current.prog} --help)"
+    return None
+
+
 class UsageError(Exception):
     """Bad input found after parsing."""
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 
 from pm_pin.cli._common import (
     Parser,
@@ -14,6 +13,7 @@ from pm_pin.cli._common import (
     load_mechanism,
     number,
     output_file,
+    status,
     wrote,
 )
 
@@ -36,8 +36,13 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
             f"--resolution-deg {args.resolution_deg:g} needs more than --max-memory-mib "
             f"{args.max_memory_mib:g}: {est.text()}"
         )
+    if est.seconds > args.max_time_s:
+        raise UsageError(
+            f"--resolution-deg {args.resolution_deg:g} would take longer than --max-time-s "
+            f"{args.max_time_s:g}: {est.text()}; raise --max-time-s to run it anyway"
+        )
     if est.seconds > 10.0:
-        sys.stderr.write(f"pm-pin workspace: {est.text()}\n")
+        status("workspace", est.text())
     limits = WorkspaceLimits(
         rail_margin=args.rail_margin_mm * 1e-3,
         u_joint_max=math.radians(args.u_joint_max_deg),
@@ -91,6 +96,13 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
         type=number(16.0, 1e7),
         default=2048.0,
         help="memory budget of the scan [MiB] (2048): a finer grid is refused with the estimate",
+    )
+    p.add_argument(
+        "--max-time-s",
+        type=number(0.0, lo_open=True),
+        default=600.0,
+        help="time budget of the scan [s] (600): a grid estimated to take longer is refused "
+        "with the estimate",
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--plot", metavar="FILE", help="write the polar tilt map and torsion plot (PNG)")
