@@ -145,8 +145,11 @@ class PosePlan:
             f"pose plan: {len(self.angles)} poses chosen from {self.candidates} safe candidates "
             f"(D-optimal, greedy + exchange) for {len(self.parameters)} parameters; their "
             f"standard deviations are {self.factor:.2f}x smaller (geometric mean) than with "
-            f"{len(self.angles)} random poses; worst {np.max(self.std_plan):.3g} tolerances "
-            f"against {np.max(self.std_random):.3g}"
+            f"{len(self.angles)} random poses; the parameter they pin down least "
+            f"({self.parameters[int(np.argmax(self.std_plan))]}) stays uncertain to "
+            f"{np.max(self.std_plan):.3g} x its tolerance (1 sigma) with these poses, "
+            f"{np.max(self.std_random):.3g} x with random ones (1 = no better than before "
+            "measuring)"
         )
 
 

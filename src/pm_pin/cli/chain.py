@@ -84,11 +84,20 @@ def _frame_pose(cm: ChainModel, q: np.ndarray, frame: str) -> dict[str, Any]:
     }
 
 
-def _print_solution(cm: ChainModel, q: np.ndarray, frame: str | None, what: str) -> None:
+def _print_solution(
+    cm: ChainModel, q: np.ndarray, frame: str | None, what: str, relative: bool = False
+) -> None:
     residual = float(np.max(np.abs(cm.residual(q)), initial=0.0))
     print(f"{what}: closure residual {residual:.2g} (m or rad)")
-    for name, v, unit in _display_values(cm, cm.actuated(q)):
-        print(f"  {name:<32s} {v:12.6f} {unit}")
+    values = cm.actuated(q)
+    offsets = dict(
+        (name, (v, u)) for name, v, u in _display_values(cm, values - cm.actuated(cm.q_home))
+    )
+    head = f"  {'actuator':<32s} {'absolute':>12s}"
+    print(head + (f" {'from home':>12s}" if relative else "") + "  (absolute: the joint value)")
+    for name, v, unit in _display_values(cm, values):
+        extra = f" {offsets[name][0]:12.6f}" if relative else ""
+        print(f"  {name:<32s} {v:12.6f}{extra} {unit}")
     if frame is not None:
         pose = _frame_pose(cm, q, frame)
         xyz = ", ".join(f"{1e3 * x:.6f}" for x in pose["position_m"])
@@ -96,13 +105,19 @@ def _print_solution(cm: ChainModel, q: np.ndarray, frame: str | None, what: str)
         print(f"  frame {frame}: position ({xyz}) mm, roll-pitch-yaw ({rpy}) deg")
 
 
-def _solution_json(cm: ChainModel, q: np.ndarray, frame: str | None) -> dict[str, Any]:
+def _solution_json(
+    cm: ChainModel, q: np.ndarray, frame: str | None, relative: bool = False
+) -> dict[str, Any]:
     out: dict[str, Any] = {
         "actuated": list(cm.actuated_names),
         "actuated_values_si": [float(x) for x in cm.actuated(q)],
+        "actuated_values_are": "absolute",
         "q": [float(x) for x in q],
         "closure_residual": float(np.max(np.abs(cm.residual(q)), initial=0.0)),
     }
+    if relative:
+        offsets = cm.actuated(q) - cm.actuated(cm.q_home)
+        out["actuated_offsets_from_home_si"] = [float(x) for x in offsets]
     if frame is not None:
         out["pose"] = _frame_pose(cm, q, frame)
     return out
@@ -141,9 +156,9 @@ def _cmd_fk(args: argparse.Namespace) -> int:
         sys.stderr.write(f"pm-pin chain fk: no solution: {exc}\n")
         return 1
     if args.json:
-        print(json.dumps(_solution_json(cm, q, args.frame)))
+        print(json.dumps(_solution_json(cm, q, args.frame, args.relative)))
     else:
-        _print_solution(cm, q, args.frame, "closed-loop FK from home")
+        _print_solution(cm, q, args.frame, "closed-loop FK from home", args.relative)
     return 0
 
 
