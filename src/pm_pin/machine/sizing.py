@@ -46,12 +46,16 @@ def size_drive(
         check_rates(traj, max_rate_error)
     dyn = mech.dynamics()
     m_eff = dyn.effective_inertia(mech.pinocchio().q_home)
-    after = size_profile(dyn.trajectory_forces(traj), drive, m_eff, mech.params.payload_mass)
+
+    def sized(motion: OrientationTrajectory) -> SizingReport:
+        prof = dyn.trajectory_forces(motion)
+        return size_profile(prof, drive, m_eff, mech.params.payload_mass)
+
+    after = sized(traj)
     if traj.omega_dot_before is None:
         return after
     # the acceleration jumps at the samples: the demand just before each one counts too
-    jumped = replace(traj, omega_dot=traj.omega_dot_before, omega_dot_before=None)
-    before = size_profile(dyn.trajectory_forces(jumped), drive, m_eff, mech.params.payload_mass)
+    before = sized(replace(traj, omega_dot=traj.omega_dot_before, omega_dot_before=None))
     return _worse_side(after, before)
 
 
