@@ -35,7 +35,7 @@ from pm_pin import (
 )
 from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
-from pm_pin.drive import Drive
+from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
 from pm_pin.rotations import exp_so3
@@ -329,6 +329,15 @@ PARAMS: list[Case] = [
     ("branch-none", lambda: MechanismParams(ik_branch=None), InvalidParameters, "ik_branch"),  # type: ignore[arg-type]
     ("branch-value", lambda: MechanismParams(ik_branch=(1, 0, 1)), InvalidParameters, "-1 or +1"),  # type: ignore[arg-type]
     ("length-string", lambda: MechanismParams(d="0.37"), InvalidParameters, "'d'"),  # type: ignore[arg-type]
+    ("from-mm-text", lambda: MechanismParams.from_mm(d="abc"), InvalidParameters, "'d'"),
+    (
+        "from-mm-angle-text",
+        lambda: MechanismParams.from_mm(d_angles=(1, "x", 3)),
+        InvalidParameters,
+        "'d_angles': must be a number [deg]",
+    ),
+    ("motor-preset", lambda: MOTORS["nema17"], KeyError, "nema17-17hs19-2004s1"),
+    ("screw-preset", lambda: SCREWS["tr8"], KeyError, "did you mean 'tr8x8'"),
     ("mass-bool", lambda: MechanismParams(payload_mass=True), InvalidParameters, "payload_mass"),
     ("length-huge", lambda: MechanismParams(d=1e300), InvalidParameters, "within"),
     ("length-nan", lambda: MechanismParams(L=np.nan), InvalidParameters, "finite"),
@@ -531,6 +540,26 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ("size-motor", ["size", "--motor", "nema99"], 2, "unknown motor"),
     ("size-trajectory", ["size", "--trajectory", "{tmp}/none.csv"], 2, "none.csv' not found"),
     ("size-payload", ["size", "--payload-kg", "nan"], 2, "argument --payload-kg"),
+    ("size-motor-typo", ["size", "--motr", "x"], 2, "pm-pin size: error: unknown flag --motr"),
+    (
+        "ik-mistyped-flag",
+        ["ik", "--xzy", "10", "10", "10"],
+        2,
+        "pm-pin ik: error: unknown flag --xzy (did you mean --xyz?)",
+    ),
+    (
+        "chain-fk-mistyped-flag",
+        ["chain", "fk", "a.urdf", "a.yaml", "--value", "1", "--relatve"],
+        2,
+        "pm-pin chain fk: error: unknown flag --relatve (did you mean --relative?)",
+    ),
+    ("export-unwritable", ["export", "mjcf", "/proc/pm_pin.xml"], 2, "'/proc/pm_pin.xml'"),
+    (
+        "workspace-too-long",
+        ["workspace", "--resolution-deg", "0.05"],
+        2,
+        "about 15,565 s; raise --max-time-s",
+    ),
     ("workspace-condition", ["workspace", "--max-condition", "nan"], 2, "argument --max-condition"),
     ("workspace-cone", ["workspace", "--u-joint-max-deg", "200"], 2, "argument --u-joint-max-deg"),
     ("workspace-coarse", ["workspace", "--resolution-deg", "90"], 2, "argument --resolution-deg"),

@@ -168,3 +168,19 @@ def test_view_writes_one_html_file(tmp_path: Path, capsys) -> None:
     html = out_file.read_text(encoding="utf-8")
     assert "MeshCat.Viewer" in html and "pm_pin: onshape" in html
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cassie.html"]
+
+
+def test_fk_relative_says_its_output_is_absolute(capsys) -> None:
+    """--relative takes offsets from home; the output names both, and which is which."""
+    files = [str(EPR / "5bar_linkage" / f) for f in ("robot.urdf", "robot.yaml")]
+    code, out, _ = run(capsys, "fk", *files, "--values", "10", "-5", "--relative", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["actuated_values_are"] == "absolute"
+    offsets = np.degrees(data["actuated_offsets_from_home_si"])
+    np.testing.assert_allclose(offsets, [10.0, -5.0], atol=1e-9)
+    assert not np.allclose(np.degrees(data["actuated_values_si"]), offsets)
+    code, out, _ = run(capsys, "fk", *files, "--values", "10", "-5", "--relative")
+    assert code == 0 and "absolute" in out and "from home" in out
+    row = next(line for line in out.splitlines() if line.strip().startswith("mot1"))
+    assert row.split()[2] == "10.000000"  # absolute, then the offset given

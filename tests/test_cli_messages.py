@@ -78,3 +78,23 @@ def test_the_sizing_legend_covers_no_curve() -> None:
     ax = fig.axes[0]
     box, legend = ax.get_window_extent(renderer), ax.get_legend().get_window_extent(renderer)
     assert legend.y1 <= box.y0 or legend.x0 >= box.x1, (legend, box)
+
+
+def test_the_pose_plan_report_reads_as_words() -> None:
+    from pm_pin.calibration.planning import PosePlan
+
+    plan = PosePlan(
+        angles=np.zeros((4, 3)),
+        joints=np.zeros((4, 3)),
+        log_det=1.0,
+        random_log_det=0.5,
+        factor=1.2,
+        std_plan=np.array([0.3, 0.948, 0.5]),
+        std_random=np.array([0.4, 0.95, 0.7]),
+        parameters=("a", "rod1", "c"),
+        candidates=100,
+    )
+    text = plan.report()
+    assert "tolerances against" not in text
+    assert "(rod1) stays uncertain to 0.948 x its tolerance" in text
+    assert "0.95 x with random ones (1 = no better than before measuring)" in text
