@@ -1,0 +1,341 @@
+"""CoreChain: the compiled core's kinematics and solvers for one chain, from Python.
+
+Every method is a function of its arguments: the guess of a solve is an argument, and
+nothing of one call is kept for the next (the object holds the model's arrays and a
+scratch workspace only). Not thread-safe: use one CoreChain per thread (they are cheap:
+:meth:`CoreChain.copy`).
+
+Units: SI (m, rad). Placements are returned as (4, 4) homogeneous matrices; Jacobians
+are (rows, nv), linear rows [m/s] then angular rows [rad/s] per unit velocity.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pm_pin.core._lib import library, reason
+from pm_pin.core.export import CoreArrays
+from pm_pin.errors import InvalidArgument
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int32]
+
+#: Default tolerance on |[c; e]| ([m], with [rad] for orientation rows), as chain/solve.py.
+DEFAULT_TOL = 1e-12
+#: Status codes of the C solvers (enum pmc_status).
+OK, NO_CONVERGENCE, MODE_CHANGE, BAD_INPUT, BAD_MODEL = 0, 1, 2, 3, 4
+STATUS_NAMES = {
+    OK: "ok",
+    NO_CONVERGENCE: "no convergence",
+    MODE_CHANGE: "working mode change",
+    BAD_INPUT: "input not finite",
+    BAD_MODEL: "model refused",
+}
+_REFERENCES = {"world": 0, "local": 1, "local_world_aligned": 2}
+_TASKS = {(True, False): 1, (False, True): 2, (True, True): 3}
+_MODEL_ERRORS = {
+    1: "a size out of range",
+    2: "a parent index not below its joint's",
+    3: "an unknown joint kind",
+    4: "q/v indices not contiguous",
+    5: "a closure kind or joint out of range",
+    6: "solver rows out of range",
+    7: "an actuated joint without exactly one DOF",
+}
+
+_vp, _int, _dbl = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+
+class _Model(ctypes.Structure):
+    _fields_ = [
+        ("njoints", _int), ("nq", _int), ("nv", _int),
+        ("parent", _vp), ("kind", _vp), ("idx_q", _vp), ("idx_v", _vp),
+        ("placement", _vp), ("axis", _vp),
+        ("nclosures", _int), ("closure_kind", _vp), ("closure_joint", _vp),
+        ("closure_frame", _vp),
+        ("nrows", _int), ("nsolver_rows", _int), ("solver_rows", _vp),
+        ("nactuated", _int), ("actuated_joint", _vp),
+        ("npassive", _int), ("passive_v", _vp),
+    ]  # fmt: skip
+
+
+class _Task(ctypes.Structure):
+    _fields_ = [
+        ("kind", _int), ("joint", _int), ("frame", _dbl * 12),
+        ("position", _dbl * 3), ("rotation", _dbl * 9),
+    ]  # fmt: skip
+
+
+class _Options(ctypes.Structure):
+    _fields_ = [("tol", _dbl), ("max_iter", _int), ("keep_mode", _int)]
+
+
+class _Report(ctypes.Structure):
+    _fields_ = [
+        ("status", _int), ("iterations", _int), ("residual", _dbl), ("mode", _int),
+    ]  # fmt: skip
+
+
+_SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
+    "pmc_sizeof_model": (ctypes.c_size_t, []),
+    "pmc_check": (_int, [_vp]),
+    "pmc_work_doubles": (ctypes.c_size_t, [_vp]),
+    "pmc_work_ints": (ctypes.c_size_t, [_vp]),
+    "pmc_forward": (None, [_vp, _vp, _vp]),
+    "pmc_joint_jacobians": (None, [_vp, _vp, _vp, _vp]),
+    "pmc_frame_jacobian": (None, [_vp, _vp, _vp, _int, _vp, _int, _vp, _vp]),
+    "pmc_residual": (None, [_vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_integrate": (None, [_vp, _vp, _vp, _vp]),
+    "pmc_fk": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_ik": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_fk_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_ik_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
+}
+
+
+def _bind(lib: ctypes.CDLL) -> dict[str, Any]:
+    out = {}
+    for name, (res, args) in _SIGNATURES.items():
+        fn = getattr(lib, name, None)
+        if fn is None:
+            continue
+        fn.restype, fn.argtypes = res, args
+        out[name] = fn
+    return out
+
+
+def _ptr(a: np.ndarray) -> int:
+    return int(a.ctypes.data)
+
+
+def _homogeneous(row: FloatArray) -> FloatArray:
+    M = np.eye(4)
+    M[:3, :3] = row[:9].reshape(3, 3)
+    M[:3, 3] = row[9:]
+    return M
+
+
+class BatchResult(NamedTuple):
+    """What a batch solve returns: per sample, the solution and how it went.
+
+    Attributes:
+        q: (N, nq) solutions (where ``status`` is not 0: the last iterate).
+        status: (N,) 0 converged, 1 no convergence, 2 only in another working mode,
+            3 input not finite.
+        iterations: (N,) Newton steps of the last solve of each sample.
+        residual: (N,) |[c; e]| at ``q`` [m] / [rad].
+    """
+
+    q: FloatArray
+    status: IntArray
+    iterations: IntArray
+    residual: FloatArray
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """(N,) True where the sample converged in the guess's working mode."""
+        return np.asarray(self.status == OK)
+
+
+class CoreChain:
+    """The compiled kinematics of one chain (module docstring).
+
+    Build it with :meth:`from_chain` (a :class:`~pm_pin.chain.model.ChainModel`) or
+    :meth:`from_arrays`. Frames are named as in the Pinocchio model (``frame_names``).
+
+    Raises:
+        RuntimeError: the compiled core is not built (``pm_pin.core.reason()`` says why).
+        UnsupportedModel: a joint kind the core does not implement.
+    """
+
+    def __init__(
+        self,
+        arrays: CoreArrays,
+        frames: dict[str, tuple[int, FloatArray]] | None = None,
+        q_home: ArrayLike | None = None,
+    ) -> None:
+        lib = library()
+        if lib is None:
+            raise RuntimeError(f"the compiled core is unavailable: {reason()}")
+        self._fn = _bind(lib)
+        self.arrays = arrays
+        a = arrays
+        for field in ("parent", "kind", "idx_q", "idx_v", "closure_kind", "closure_joint",
+                      "solver_rows", "actuated_joint", "passive_v"):  # fmt: skip
+            setattr(a, field, np.ascontiguousarray(getattr(a, field), dtype=np.int32))
+        for field in ("placement", "axis", "closure_frame"):
+            setattr(a, field, np.ascontiguousarray(getattr(a, field), dtype=np.float64))
+        self.njoints, self.nq, self.nv = len(a.parent), a.nq, a.nv
+        self.n_constraints = a.nrows
+        self.n_actuated = len(a.actuated_joint)
+        self._m = _Model(
+            self.njoints, a.nq, a.nv,
+            _ptr(a.parent), _ptr(a.kind), _ptr(a.idx_q), _ptr(a.idx_v),
+            _ptr(a.placement), _ptr(a.axis),
+            len(a.closure_kind), _ptr(a.closure_kind), _ptr(a.closure_joint),
+            _ptr(a.closure_frame),
+            a.nrows, len(a.solver_rows), _ptr(a.solver_rows),
+            self.n_actuated, _ptr(a.actuated_joint),
+            len(a.passive_v), _ptr(a.passive_v),
+        )  # fmt: skip
+        if self._fn["pmc_sizeof_model"]() != ctypes.sizeof(_Model):
+            raise RuntimeError("the compiled core's pmc_model layout differs from the bindings'")
+        self._mp = ctypes.addressof(self._m)
+        err = self._fn["pmc_check"](self._mp)
+        if err:
+            raise InvalidArgument("model", f"the compiled core refused it: {_MODEL_ERRORS[err]}")
+        self._work = np.zeros(int(self._fn["pmc_work_doubles"](self._mp)))
+        self._iwork = np.zeros(int(self._fn["pmc_work_ints"](self._mp)), dtype=np.int32)
+        self._wp, self._iwp = _ptr(self._work), _ptr(self._iwork)
+        self.frames = dict(frames or {})
+        self.q_home = None if q_home is None else np.array(q_home, dtype=float)
+        # the actuated joints' q indices, and which take (cos, sin)
+        self._act_q = a.idx_q[a.actuated_joint].astype(np.intp)
+        self._act_unb = a.kind[a.actuated_joint] == 2
+        self._opt = _Options(DEFAULT_TOL, 50, 1)
+        self._rep = _Report()
+        self._task = _Task()
+
+    # ----------------------------------------------------------- constructors
+    @classmethod
+    def from_chain(cls, cm: Any) -> CoreChain:
+        """The core of a :class:`~pm_pin.chain.model.ChainModel` (its tree, closures,
+        independent rows, actuated joints, frames and home)."""
+        model = cm.model
+        frames = {f.name: (int(f.parentJoint), _se3_row(f.placement)) for f in model.frames}
+        return cls(CoreArrays.from_chain(cm), frames, cm.q_home)
+
+    @classmethod
+    def from_arrays(cls, arrays: CoreArrays, model: Any = None) -> CoreChain:
+        """From exported arrays; ``model`` (a ``pin.Model``, optional) names the frames."""
+        frames = None
+        if model is not None:
+            frames = {f.name: (int(f.parentJoint), _se3_row(f.placement)) for f in model.frames}
+        return cls(arrays, frames)
+
+    def copy(self) -> CoreChain:
+        """Another CoreChain of the same chain, with its own workspace (for another thread)."""
+        return CoreChain(self.arrays, self.frames, self.q_home)
+
+    # ------------------------------------------------------------- checks
+    def _q(self, q: ArrayLike, name: str = "q") -> FloatArray:
+        arr = np.ascontiguousarray(q, dtype=np.float64)
+        if arr.shape != (self.nq,):
+            raise InvalidArgument(name, f"must have shape ({self.nq},), got {arr.shape}")
+        return arr
+
+    def _frame(self, frame: str | tuple[int, ArrayLike]) -> tuple[int, FloatArray]:
+        if isinstance(frame, str):
+            if frame not in self.frames:
+                raise InvalidArgument("frame", f"{frame!r} is not a frame of the model")
+            return self.frames[frame]
+        joint, placement = frame
+        return int(joint), np.ascontiguousarray(placement, dtype=np.float64).reshape(12)
+
+    # ------------------------------------------------------------ kinematics
+    def placements(self, q: ArrayLike) -> FloatArray:
+        """Every joint's placement oMi in the world, (njoints, 4, 4) [m]."""
+        qv = self._q(q)
+        out = np.empty((self.njoints, 12))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(out))
+        M = np.zeros((self.njoints, 4, 4))
+        M[:, :3, :3] = out[:, :9].reshape(-1, 3, 3)
+        M[:, :3, 3] = out[:, 9:]
+        M[:, 3, 3] = 1.0
+        return M
+
+    def joint_jacobians(self, q: ArrayLike) -> FloatArray:
+        """The world-frame joint Jacobian, (6, nv): column k the twist at the world origin
+        of a unit velocity k (Pinocchio's ``computeJointJacobians`` columns)."""
+        qv = self._q(q)
+        oMi = np.empty((self.njoints, 12))
+        J = np.zeros((6, self.nv))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(oMi))
+        self._fn["pmc_joint_jacobians"](self._mp, _ptr(qv), _ptr(oMi), _ptr(J))
+        return J
+
+    def frame_placement(self, q: ArrayLike, frame: str | tuple[int, ArrayLike]) -> FloatArray:
+        """oMf of a frame (a name, or (joint, 12-double placement)), (4, 4) [m]."""
+        joint, placement = self._frame(frame)
+        qv = self._q(q)
+        oMi = np.empty((self.njoints, 12))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(oMi))
+        R, p = oMi[joint, :9].reshape(3, 3), oMi[joint, 9:]
+        out = np.eye(4)
+        out[:3, :3] = R @ placement[:9].reshape(3, 3)
+        out[:3, 3] = p + R @ placement[9:]
+        return out
+
+    def frame_jacobian(
+        self,
+        q: ArrayLike,
+        frame: str | tuple[int, ArrayLike],
+        reference: str = "local_world_aligned",
+    ) -> FloatArray:
+        """The frame's Jacobian, (6, nv), in ``reference``: "world", "local" or
+        "local_world_aligned" (Pinocchio's ``getFrameJacobian`` conventions)."""
+        if reference not in _REFERENCES:
+            raise InvalidArgument("reference", f"must be one of {sorted(_REFERENCES)}")
+        joint, placement = self._frame(frame)
+        qv = self._q(q)
+        oMi = np.empty((self.njoints, 12))
+        Jw = np.zeros((6, self.nv))
+        J = np.zeros((6, self.nv))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(oMi))
+        self._fn["pmc_joint_jacobians"](self._mp, _ptr(qv), _ptr(oMi), _ptr(Jw))
+        self._fn["pmc_frame_jacobian"](
+            self._mp, _ptr(oMi), _ptr(Jw), joint, _ptr(placement), _REFERENCES[reference],
+            self._iwp, _ptr(J),
+        )  # fmt: skip
+        return J
+
+    def residual(self, q: ArrayLike) -> FloatArray:
+        """Closure residual c(q), (n_constraints,): [m] for positions, [rad] for
+        orientations (as ChainModel.residual)."""
+        qv = self._q(q)
+        c = np.empty(self.n_constraints)
+        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, self._iwp, _ptr(c), None)
+        return c
+
+    def residual_and_jacobian(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """c(q) and G = dc/dq, (n_constraints, nv) (as ChainModel.residual_and_jacobian)."""
+        qv = self._q(q)
+        c = np.empty(self.n_constraints)
+        G = np.empty((self.n_constraints, self.nv))
+        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, self._iwp, _ptr(c), _ptr(G))
+        return c, G
+
+    def jacobian(self, q: ArrayLike) -> FloatArray:
+        """G = dc/dq, (n_constraints, nv)."""
+        return self.residual_and_jacobian(q)[1]
+
+    def integrate(self, q: ArrayLike, v: ArrayLike) -> FloatArray:
+        """q (+) v, (nq,): Pinocchio's ``integrate`` (v [m] / [rad] in the joints' frames)."""
+        qv = self._q(q)
+        vv = np.ascontiguousarray(v, dtype=np.float64)
+        if vv.shape != (self.nv,):
+            raise InvalidArgument("v", f"must have shape ({self.nv},), got {vv.shape}")
+        out = np.empty(self.nq)
+        self._fn["pmc_integrate"](self._mp, _ptr(qv), _ptr(vv), _ptr(out))
+        return out
+
+    def actuated(self, q: ArrayLike) -> FloatArray:
+        """Actuated joint values [m] or [rad] (``name_mot`` order)."""
+        qv = np.asarray(q, dtype=float)
+        out = qv[self._act_q].copy()
+        for k in np.flatnonzero(self._act_unb):
+            i = self._act_q[k]
+            out[k] = math.atan2(qv[i + 1], qv[i])
+        return out
+
+
+def _se3_row(M: Any) -> FloatArray:
+    return np.concatenate([np.asarray(M.rotation).ravel(), np.asarray(M.translation)])
+
+
+__all__ = ["DEFAULT_TOL", "BatchResult", "CoreChain"]

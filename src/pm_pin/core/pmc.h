@@ -1,0 +1,168 @@
+/*
+ * pmc: closed-chain kinematics of a Pinocchio-style kinematic tree plus loop closures.
+ *
+ * Plain C99, no allocation: the caller owns the model's arrays (a pmc_model points into
+ * them) and a scratch workspace (pmc_work_doubles() and pmc_work_ints() give its sizes).
+ * Nothing here keeps state between calls: every result is a function of the arguments.
+ * A workspace must not be shared by two threads at once.
+ *
+ * Conventions (those of Pinocchio):
+ *   - joint 0 is the universe; joint i > 0 has parent[i] < i, and
+ *     oMi[i] = oMi[parent[i]] * placement[i] * M_i(q);
+ *   - a placement / SE3 is 12 doubles: the rotation, row-major (9), then the translation (3);
+ *   - a twist or Jacobian row block is linear [m/s] (3) then angular [rad/s] (3);
+ *   - quaternions in q are (x, y, z, w).
+ * Units: SI (m, rad).
+ */
+#ifndef PMC_H
+#define PMC_H
+
+#include <stddef.h>
+
+#if defined(_WIN32)
+#define PMC_API __declspec(dllexport)
+#else
+#define PMC_API __attribute__((visibility("default")))
+#endif
+
+/* Joint kinds. nq / nv per kind in brackets. */
+enum pmc_joint_kind {
+    PMC_JOINT_UNIVERSE = 0,     /* joint 0 only                                  [0/0] */
+    PMC_JOINT_REVOLUTE = 1,     /* about axis (unit)                             [1/1] */
+    PMC_JOINT_REVOLUTE_UNB = 2, /* about axis, q = (cos, sin)                    [2/1] */
+    PMC_JOINT_PRISMATIC = 3,    /* along axis (unit)                             [1/1] */
+    PMC_JOINT_SPHERICAL = 4,    /* quaternion (x, y, z, w)                       [4/3] */
+    PMC_JOINT_SPHERICAL_ZYX = 5,/* R = Rz(q0) Ry(q1) Rx(q2)                      [3/3] */
+    PMC_JOINT_FREEFLYER = 6,    /* translation (3) then quaternion (4)           [7/6] */
+    PMC_JOINT_TRANSLATION = 7,  /* translation (3)                               [3/3] */
+    PMC_JOINT_UNIVERSAL = 8     /* R = R(axis, q0) R(axis2, q1)                  [2/2] */
+};
+
+/* Closure kinds (rows). */
+enum pmc_closure_kind {
+    PMC_CLOSURE_POINT = 3, /* p_a - p_b, world frame [m]                                */
+    PMC_CLOSURE_FRAME = 6  /* log6(oMa^-1 oMb): linear [m] then angular [rad]           */
+};
+
+/* Task kinds of the IK. */
+enum pmc_task_kind {
+    PMC_TASK_POSITION = 1, /* p_f - p*, world frame [m]                   (3 rows)  */
+    PMC_TASK_ROTATION = 2, /* log3(R*^T R_f) [rad]                        (3 rows)  */
+    PMC_TASK_POSE = 3      /* position rows, then rotation rows           (6 rows)  */
+};
+
+/* Frame references of pmc_frame_jacobian. */
+enum pmc_reference { PMC_WORLD = 0, PMC_LOCAL = 1, PMC_LOCAL_WORLD_ALIGNED = 2 };
+
+/* Status codes of the solvers. */
+enum pmc_status {
+    PMC_OK = 0,
+    PMC_NO_CONVERGENCE = 1, /* iteration cap or damping exhausted                    */
+    PMC_MODE_CHANGE = 2,    /* converged, but only into another working mode         */
+    PMC_BAD_INPUT = 3,      /* a target or guess that is not finite                  */
+    PMC_BAD_MODEL = 4       /* pmc_check refused the model                           */
+};
+
+/* Model-check codes (pmc_check). */
+enum pmc_model_error {
+    PMC_MODEL_OK = 0,
+    PMC_MODEL_BAD_SIZE = 1,   /* a count out of range                              */
+    PMC_MODEL_BAD_PARENT = 2, /* parent[i] >= i                                    */
+    PMC_MODEL_BAD_KIND = 3,   /* unknown joint kind                                */
+    PMC_MODEL_BAD_INDEX = 4,  /* idx_q / idx_v not contiguous per kind             */
+    PMC_MODEL_BAD_CLOSURE = 5,/* closure kind or joint out of range                */
+    PMC_MODEL_BAD_ROWS = 6,   /* solver rows out of range                          */
+    PMC_MODEL_BAD_ACTUATED = 7/* actuated joint not one-DOF, or indices off        */
+};
+
+/* The model: a tree, its closures and its actuated joints (arrays owned by the caller). */
+typedef struct pmc_model {
+    int njoints;            /* joints, universe included                          */
+    int nq, nv;             /* configuration / velocity sizes                      */
+    const int *parent;      /* [njoints], parent[0] = -1                           */
+    const int *kind;        /* [njoints], enum pmc_joint_kind                      */
+    const int *idx_q;       /* [njoints]                                           */
+    const int *idx_v;       /* [njoints]                                           */
+    const double *placement;/* [njoints * 12], joint placement in the parent       */
+    const double *axis;     /* [njoints * 6]: axis (3), second axis (3, universal) */
+    int nclosures;
+    const int *closure_kind;     /* [nclosures], enum pmc_closure_kind             */
+    const int *closure_joint;    /* [nclosures * 2]: joints of frames a and b      */
+    const double *closure_frame; /* [nclosures * 24]: placements of a and b        */
+    int nrows;              /* closure rows: the sum of closure_kind                */
+    int nsolver_rows;       /* rows the Newton steps use (independent rows)         */
+    const int *solver_rows; /* [nsolver_rows], increasing, < nrows                  */
+    int nactuated;
+    const int *actuated_joint;  /* [nactuated]: joint ids, one DOF each            */
+    int npassive;
+    const int *passive_v;   /* [npassive]: velocity indices not actuated, increasing */
+} pmc_model;
+
+/* A task of the IK: frame f (on `joint`, at `frame` in it) at a target. */
+typedef struct pmc_task {
+    int kind;               /* enum pmc_task_kind                                  */
+    int joint;
+    double frame[12];       /* placement of f in its joint                         */
+    double position[3];     /* target position [m] (world)                         */
+    double rotation[9];     /* target rotation, row-major                          */
+} pmc_task;
+
+/* Solver settings, and what a solve reports. */
+typedef struct pmc_options {
+    double tol;             /* |[c; e]| at convergence (Euclidean, every row)      */
+    int max_iter;           /* Newton steps per solve                              */
+    int keep_mode;          /* refuse a solution in another working mode           */
+} pmc_options;
+
+typedef struct pmc_report {
+    int status;             /* enum pmc_status                                      */
+    int iterations;         /* steps of the last solve                              */
+    double residual;        /* |[c; e]| at the returned q (or the last iterate)     */
+    int mode;               /* sign of the working-mode determinant at q (0: none)  */
+} pmc_report;
+
+PMC_API int pmc_abi_version(void);
+PMC_API size_t pmc_sizeof_model(void);
+PMC_API int pmc_check(const pmc_model *m);
+PMC_API size_t pmc_work_doubles(const pmc_model *m);
+PMC_API size_t pmc_work_ints(const pmc_model *m);
+
+/* Tree kinematics. oMi: [njoints * 12]. Jw: world-frame joint Jacobian, 6 x nv, row-major:
+ * column k is the twist at the world origin (linear, angular) of a unit velocity k. */
+PMC_API void pmc_forward(const pmc_model *m, const double *q, double *oMi);
+PMC_API void pmc_joint_jacobians(const pmc_model *m, const double *q, const double *oMi,
+                                 double *Jw);
+/* oMf of a frame at `frame` on `joint` (12 doubles). */
+PMC_API void pmc_frame_placement(const double *oMi, int joint, const double *frame,
+                                 double *oMf);
+/* Frame Jacobian (6 x nv, row-major) in a reference (enum pmc_reference); iwork: njoints. */
+PMC_API void pmc_frame_jacobian(const pmc_model *m, const double *oMi, const double *Jw,
+                                int joint, const double *frame, int reference, int *iwork,
+                                double *J);
+
+/* Closure residual c (nrows) and its Jacobian G = dc/dq (nrows x nv, row-major; NULL: none). */
+PMC_API void pmc_residual(const pmc_model *m, const double *q, double *work, int *iwork,
+                          double *c, double *G);
+/* q (+) v, Pinocchio's integrate (nq out). */
+PMC_API void pmc_integrate(const pmc_model *m, const double *q, const double *v, double *out);
+
+/* Closed-loop FK: actuated values qa -> q (nq) from a guess, in the guess's assembly mode. */
+PMC_API int pmc_fk(const pmc_model *m, const double *qa, const double *guess,
+                   const pmc_options *opt, double *work, int *iwork, double *q,
+                   pmc_report *rep);
+/* Closed-loop IK: a frame's target -> q (nq) from a guess, in the guess's working mode. */
+PMC_API int pmc_ik(const pmc_model *m, const pmc_task *task, const double *guess,
+                   const pmc_options *opt, double *work, int *iwork, double *q,
+                   pmc_report *rep);
+/* Batches of n. guess_stride: 0 (one guess for all) or nq (one each); path != 0: sample
+ * k > 0 starts from the solution of k - 1 when that one converged. reps: [n]. Returns the
+ * number of samples that did not converge. */
+PMC_API int pmc_fk_batch(const pmc_model *m, int n, const double *qa, const double *guess,
+                         int guess_stride, int path, const pmc_options *opt, double *work,
+                         int *iwork, double *q, pmc_report *reps);
+/* tasks: [n]; each task's kind, joint and frame as in pmc_ik. */
+PMC_API int pmc_ik_batch(const pmc_model *m, int n, const pmc_task *tasks, const double *guess,
+                         int guess_stride, int path, const pmc_options *opt, double *work,
+                         int *iwork, double *q, pmc_report *reps);
+
+#endif /* PMC_H */
