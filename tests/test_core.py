@@ -22,6 +22,7 @@ import pytest
 from pm_pin.chain import ChainModel
 from pm_pin.chain.closures import FrameClosure, PointClosure
 from pm_pin.core import CoreArrays, UnsupportedModel, available
+from pm_pin.errors import ConvergenceError, InvalidArgument
 
 pytestmark = pytest.mark.skipif(not available(), reason="the compiled core is not built")
 
@@ -240,3 +241,166 @@ def test_a_missing_build_warns_once_in_one_line() -> None:
     ok, count, message = out.split(" ", 2)
     assert ok == "False" and count == "1", out
     assert "\n" not in message and "numpy/Pinocchio path" in message
+
+
+# ------------------------------------------------------------------------ solvers
+def _step(cm: ChainModel) -> np.ndarray:
+    """+0.05 rad per revolute actuator, +5 mm per prismatic one."""
+    short = [cm.model.joints[cm.model.getJointId(n)].shortname() for n in cm.actuated_names]
+    return np.array([0.005 if s.startswith("JointModelP") else 0.05 for s in short])
+
+
+def _ik_frame(cm: ChainModel) -> str:
+    if cm.model.existFrame("platform_centre"):
+        return "platform_centre"
+    j = cm.model.njoints - 1
+    return next(f.name for f in cm.model.frames if f.parentJoint == j and f.type == pin.BODY)
+
+
+def _python_fk(cm: ChainModel, qa: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
+    cm.clear_warm_start()  # the engine's solution from this guess alone
+    try:
+        return cm.fk(qa, guess)
+    except ConvergenceError:
+        return None
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fk_closes_the_loops_and_equals_the_python_engine(name: str) -> None:
+    cm, cc = chain(name), core(name)
+    for sign in (1.0, -1.0):
+        qa = cm.actuated(cm.q_home) + sign * _step(cm)
+        ref = _python_fk(cm, qa, cm.q_home)
+        try:
+            q = cc.fk(qa, cm.q_home)
+        except ConvergenceError:
+            assert ref is None, "the Python engine converged where the core did not"
+            continue
+        assert np.linalg.norm(cm.residual(q)) <= TIGHT  # evaluated by Pinocchio
+        np.testing.assert_allclose(cm.actuated(q), qa, rtol=0, atol=1e-15)
+        assert cm.assembly_sign(q) == cm.assembly_sign(cm.q_home)
+        if ref is not None:
+            np.testing.assert_allclose(q, ref, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_ik_reaches_the_pose_closes_the_loops_and_equals_the_python_engine(name: str) -> None:
+    cm, cc = chain(name), core(name)
+    qa = cm.actuated(cm.q_home) + _step(cm)
+    try:
+        q_fk = cm.fk(qa, cm.q_home)
+    except ConvergenceError:
+        pytest.skip(f"{name}: the FK of the target does not converge (near a singularity)")
+    frame = _ik_frame(cm)
+    fid = cm.model.getFrameId(frame)
+    cm.residual(q_fk)
+    M = pin.updateFramePlacement(cm.model, cm.data, fid).copy()
+    q = cc.ik(frame, M.translation, M.rotation, cm.q_home)
+    assert np.linalg.norm(cm.residual(q)) <= TIGHT
+    got = pin.updateFramePlacement(cm.model, cm.data, fid)
+    assert np.linalg.norm(pin.log6(M.actInv(got)).vector) <= TIGHT
+    square = len(cm.independent_rows) + 6 == cm.nv  # one solution near the guess
+    if square:
+        cm.clear_warm_start()
+        np.testing.assert_allclose(q, cm.ik(frame, M.translation, M.rotation, cm.q_home), atol=1e-9)
+    # position only: refused (another working mode, or none at the guess) where the
+    # Python engine refuses it, else the same solution where it is unique
+    cm.clear_warm_start()
+    try:
+        ref = cm.ik(frame, position=M.translation, guess=cm.q_home)
+    except ConvergenceError:
+        with pytest.raises(ConvergenceError):
+            cc.ik(frame, position=M.translation, guess=cm.q_home)
+        return
+    q_p = cc.ik(frame, position=M.translation, guess=cm.q_home)
+    cm.residual(q_p)
+    got = pin.updateFramePlacement(cm.model, cm.data, fid)
+    assert np.linalg.norm(got.translation - M.translation) <= TIGHT
+    if len(cm.independent_rows) + 3 == cm.nv:
+        np.testing.assert_allclose(q_p, ref, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["own/four_bar", "5bar_linkage_iso3d", "paper/description"])
+def test_far_targets_succeed_and_fail_where_the_python_engine_does(
+    name: str, rng: np.random.Generator
+) -> None:
+    """Far actuator moves (up to 1 rad / 0.1 m): the core converges in the guess's
+    assembly mode exactly where the Python engine does, to the same q."""
+    cm, cc = chain(name), core(name)
+    both, agree = 0, 0
+    for _ in range(12):
+        qa = cm.actuated(cm.q_home) + rng.uniform(-1.0, 1.0, len(cm.idx_actuated)) * 20 * _step(cm)
+        ref = _python_fk(cm, qa, cm.q_home)
+        try:
+            q = cc.fk(qa, cm.q_home)
+        except ConvergenceError:
+            q = None
+        agree += (q is None) == (ref is None)
+        if q is not None and ref is not None:
+            both += 1
+            np.testing.assert_allclose(q, ref, rtol=0, atol=1e-9)
+            assert np.linalg.norm(cm.residual(q)) <= TIGHT
+    assert agree == 12 and both >= 3
+
+
+def test_solves_are_functions_of_their_arguments() -> None:
+    """No state between calls: a solve gives the same bits whatever was solved before."""
+    cm, cc = chain("own/stewart"), core("own/stewart")
+    qa0 = cm.actuated(cm.q_home)
+    first = cc.fk(qa0 + _step(cm), cm.q_home)
+    cc.fk(qa0 - 3 * _step(cm), cm.q_home)  # another solve in between
+    cc.ik("platform_centre" if cm.model.existFrame("platform_centre") else _ik_frame(cm),
+          position=cc.frame_placement(first, _ik_frame(cm))[:3, 3], guess=cm.q_home)  # fmt: skip
+    assert cc.fk(qa0 + _step(cm), cm.q_home).tobytes() == first.tobytes()
+    assert cc.copy().fk(qa0 + _step(cm), cm.q_home).tobytes() == first.tobytes()
+
+
+@pytest.mark.parametrize("name", ["robot_delta", "own/stewart", "paper/description"])
+def test_batches_equal_the_single_solves(name: str) -> None:
+    cm, cc = chain(name), core(name)
+    qa0, step = cm.actuated(cm.q_home), _step(cm)
+    t = np.linspace(0.0, 2 * np.pi, 9)[:, None]
+    QA = qa0 + step * np.sin(t + np.arange(len(qa0)))
+    res = cc.fk_batch(QA)  # each from home
+    assert res.ok.sum() >= 6
+    for k, qa in enumerate(QA):
+        if res.ok[k]:
+            assert res.q[k].tobytes() == cc.fk(qa, cm.q_home).tobytes()
+        else:
+            with pytest.raises(ConvergenceError):
+                cc.fk(qa, cm.q_home)
+    path = cc.fk_batch(QA, path=True)  # each from the previous solution
+    q = cm.q_home
+    for k, qa in enumerate(QA):
+        if path.ok[k]:
+            q = cc.fk(qa, q)
+            assert path.q[k].tobytes() == q.tobytes()
+        else:
+            with pytest.raises(ConvergenceError):
+                cc.fk(qa, q)
+    frame = _ik_frame(cm)
+    Q = path.q[path.ok]
+    M = np.array([cc.frame_placement(qk, frame) for qk in Q])
+    guesses = Q[::-1].copy()  # each from another sample's solution
+    ik = cc.ik_batch(frame, M[:, :3, 3], M[:, :3, :3], guess=guesses)
+    assert ik.ok.sum() >= len(Q) // 2 and (ik.residual[ik.ok] <= TIGHT).all()
+    for k in range(len(Q)):
+        if ik.ok[k]:
+            q = cc.ik(frame, M[k, :3, 3], M[k, :3, :3], guesses[k])
+            assert ik.q[k].tobytes() == q.tobytes()
+        else:
+            with pytest.raises(ConvergenceError):
+                cc.ik(frame, M[k, :3, 3], M[k, :3, :3], guesses[k])
+
+
+def test_status_codes_become_the_engine_errors() -> None:
+    cm, cc = chain("own/four_bar"), core("own/four_bar")
+    with pytest.raises(InvalidArgument, match="finite"):
+        cc.fk([np.nan], cm.q_home)
+    with pytest.raises(InvalidArgument, match="shape"):
+        cc.fk([0.1, 0.2], cm.q_home)
+    with pytest.raises(ConvergenceError, match="compiled closed-loop FK") as exc:
+        cc.fk(cm.actuated(cm.q_home) + 100.0, cm.q_home, max_iter=2)
+    assert exc.value.residual > exc.value.tolerance
+    res = cc.fk_batch(np.array([[np.inf], cm.actuated(cm.q_home)]))
+    assert res.status.tolist() == [3, 0]

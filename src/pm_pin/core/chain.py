@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pm_pin.core._lib import library, reason
 from pm_pin.core.export import CoreArrays
-from pm_pin.errors import InvalidArgument
+from pm_pin.errors import ConvergenceError, InvalidArgument
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int32]
@@ -332,6 +332,219 @@ class CoreChain:
             i = self._act_q[k]
             out[k] = math.atan2(qv[i + 1], qv[i])
         return out
+
+    # ------------------------------------------------------------------ solvers
+    def _options(self, tol: float, max_iter: int, keep_mode: bool) -> _Options:
+        opt = self._opt
+        if opt.tol != tol or opt.max_iter != max_iter or opt.keep_mode != int(keep_mode):
+            if not (tol > 0.0 and math.isfinite(tol)):
+                raise InvalidArgument("tol", f"must be a positive finite number, got {tol!r}")
+            if type(max_iter) is not int or max_iter < 0:
+                raise InvalidArgument("max_iter", f"must be an int >= 0, got {max_iter!r}")
+            opt = _Options(float(tol), max_iter, int(bool(keep_mode)))
+        return opt
+
+    def _guess(self, guess: ArrayLike | None) -> FloatArray:
+        if guess is None:
+            if self.q_home is None:
+                raise InvalidArgument("guess", "this core has no home configuration: give one")
+            return self.q_home
+        return self._q(guess, "guess")
+
+    def _raise(self, what: str, rep: _Report, tol: float) -> None:
+        if rep.status == BAD_INPUT:
+            raise InvalidArgument(what, "the targets and the guess must be finite")
+        if rep.status == MODE_CHANGE:
+            what = f"{what}: Newton from the guess changed the working mode"
+        raise ConvergenceError(f"{what} (|c| in m or rad)", rep.iterations, rep.residual, tol)
+
+    def _actuated_values(self, qa: ArrayLike) -> FloatArray:
+        arr = np.ascontiguousarray(qa, dtype=np.float64)
+        if arr.shape != (self.n_actuated,):
+            raise InvalidArgument(
+                "actuated values", f"must have shape ({self.n_actuated},), got {arr.shape}"
+            )
+        return arr
+
+    def fk(
+        self,
+        qa: ArrayLike,
+        guess: ArrayLike | None = None,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> FloatArray:
+        """Closed-loop FK: actuated values [m] or [rad] -> full q (nq,), from ``guess``.
+
+        As :meth:`pm_pin.chain.model.ChainModel.fk`: the closures are solved for the
+        passive coordinates to |c| <= ``tol`` in the assembly mode of the guess (with
+        ``keep_mode``), approaching the target in 2..16 steps if Newton fails from the guess.
+
+        Raises:
+            InvalidArgument: ``qa`` or the guess of the wrong shape or not finite.
+            ConvergenceError: no solution in the guess's assembly mode was found.
+        """
+        target = self._actuated_values(qa)
+        g = self._guess(guess)
+        q = np.empty(self.nq)
+        rep = self._rep
+        opt = self._options(tol, max_iter, keep_mode)  # alive until the call returns
+        status = self._fn["pmc_fk"](
+            self._mp, _ptr(target), _ptr(g), ctypes.addressof(opt), self._wp, self._iwp,
+            _ptr(q), ctypes.addressof(rep),
+        )  # fmt: skip
+        if status:
+            self._raise("compiled closed-loop FK", rep, tol)
+        return q
+
+    def _make_task(
+        self,
+        task: _Task,
+        frame: str | tuple[int, ArrayLike],
+        position: ArrayLike | None,
+        rotation: ArrayLike | None,
+    ) -> None:
+        joint, placement = self._frame(frame)
+        if position is None and rotation is None:
+            raise InvalidArgument("position, rotation", "give a target position, rotation or both")
+        task.kind = _TASKS[(position is not None, rotation is not None)]
+        task.joint = joint
+        task.frame[:] = placement.tolist()
+        if position is not None:
+            p = np.asarray(position, dtype=float)
+            if p.shape != (3,):
+                raise InvalidArgument("position", f"must have shape (3,), got {p.shape}")
+            task.position[:] = p.tolist()
+        if rotation is not None:
+            R = np.asarray(rotation, dtype=float)
+            if R.shape != (3, 3):
+                raise InvalidArgument("rotation", f"must have shape (3, 3), got {R.shape}")
+            task.rotation[:] = R.ravel().tolist()
+
+    def ik(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        position: ArrayLike | None = None,
+        rotation: ArrayLike | None = None,
+        guess: ArrayLike | None = None,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> FloatArray:
+        """Closed-loop IK: a frame at ``position`` [m] (world) and/or ``rotation`` (3, 3)
+        -> full q (nq,), from ``guess``.
+
+        As :meth:`pm_pin.chain.ik.ChainIK.ik`: closures and task solved together for
+        every coordinate to |[c; e]| <= ``tol``, in the working mode of the guess (the sign
+        of det [G; J_task] where square), with the 2..16-step continuation (position along
+        the line, orientation along the geodesic). The rotation is not checked here:
+        pass a rotation matrix.
+
+        Raises:
+            InvalidArgument: a bad frame, target shape, or a target or guess not finite.
+            ConvergenceError: out of reach, at a singularity, or only in another mode.
+        """
+        task = self._task
+        self._make_task(task, frame, position, rotation)
+        g = self._guess(guess)
+        q = np.empty(self.nq)
+        rep = self._rep
+        opt = self._options(tol, max_iter, keep_mode)
+        status = self._fn["pmc_ik"](
+            self._mp, ctypes.addressof(task), _ptr(g), ctypes.addressof(opt), self._wp,
+            self._iwp, _ptr(q), ctypes.addressof(rep),
+        )  # fmt: skip
+        if status:
+            name = frame if isinstance(frame, str) else f"on joint {frame[0]}"
+            self._raise(f"compiled closed-loop IK of frame {name!r}", rep, tol)
+        return q
+
+    def _batch_guesses(self, guess: ArrayLike | None, n: int) -> tuple[FloatArray, int]:
+        if guess is None:
+            return self._guess(None), 0
+        g = np.ascontiguousarray(guess, dtype=np.float64)
+        if g.shape == (self.nq,):
+            return g, 0
+        if g.shape != (n, self.nq):
+            raise InvalidArgument("guess", f"must have shape ({self.nq},) or ({n}, {self.nq})")
+        return g, self.nq
+
+    @staticmethod
+    def _batch_result(q: FloatArray, reps: ctypes.Array[_Report]) -> BatchResult:
+        raw = np.frombuffer(reps, dtype=np.dtype(
+            [("status", np.int32), ("iterations", np.int32), ("residual", np.float64),
+             ("mode", np.int32)], align=True))  # fmt: skip
+        return BatchResult(
+            q, raw["status"].copy(), raw["iterations"].copy(), raw["residual"].copy()
+        )
+
+    def fk_batch(
+        self,
+        qa: ArrayLike,
+        guess: ArrayLike | None = None,
+        path: bool = False,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> BatchResult:
+        """FK of N actuated targets (N, n_actuated) in one compiled call.
+
+        Each sample starts from its own guess (``guess`` (N, nq)), from one guess for all
+        ((nq,), default home), or with ``path`` from the last solution found (the first
+        sample, and those before any converged, from ``guess``). Failures do not raise:
+        see :class:`BatchResult`.
+        """
+        QA = np.ascontiguousarray(qa, dtype=np.float64)
+        if QA.ndim != 2 or QA.shape[1] != self.n_actuated:
+            raise InvalidArgument(
+                "actuated values", f"must have shape (N, {self.n_actuated}), got {QA.shape}"
+            )
+        n = len(QA)
+        g, stride = self._batch_guesses(guess, n)
+        q = np.empty((n, self.nq))
+        reps = (_Report * max(n, 1))()
+        opt = self._options(tol, max_iter, keep_mode)
+        self._fn["pmc_fk_batch"](
+            self._mp, n, _ptr(QA), _ptr(g), stride, int(path), ctypes.addressof(opt),
+            self._wp, self._iwp,
+            _ptr(q), ctypes.addressof(reps),
+        )  # fmt: skip
+        return self._batch_result(q, reps)
+
+    def ik_batch(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        positions: ArrayLike | None = None,
+        rotations: ArrayLike | None = None,
+        guess: ArrayLike | None = None,
+        path: bool = False,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> BatchResult:
+        """IK of one frame at N targets: ``positions`` (N, 3) [m] and/or ``rotations``
+        (N, 3, 3), in one compiled call (guesses as :meth:`fk_batch`)."""
+        P = None if positions is None else np.asarray(positions, dtype=float).reshape(-1, 3)
+        R = None if rotations is None else np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+        sizes = {len(a) for a in (P, R) if a is not None}
+        if len(sizes) != 1:
+            raise InvalidArgument("positions, rotations", "give N positions and/or N rotations")
+        n = sizes.pop()
+        tasks = (_Task * max(n, 1))()
+        for k in range(n):
+            self._make_task(
+                tasks[k], frame, None if P is None else P[k], None if R is None else R[k]
+            )
+        g, stride = self._batch_guesses(guess, n)
+        q = np.empty((n, self.nq))
+        reps = (_Report * max(n, 1))()
+        opt = self._options(tol, max_iter, keep_mode)
+        self._fn["pmc_ik_batch"](
+            self._mp, n, ctypes.addressof(tasks), _ptr(g), stride, int(path),
+            ctypes.addressof(opt), self._wp, self._iwp,
+            _ptr(q), ctypes.addressof(reps),
+        )  # fmt: skip
+        return self._batch_result(q, reps)
 
 
 def _se3_row(M: Any) -> FloatArray:

@@ -154,9 +154,9 @@ PMC_API int pmc_fk(const pmc_model *m, const double *qa, const double *guess,
 PMC_API int pmc_ik(const pmc_model *m, const pmc_task *task, const double *guess,
                    const pmc_options *opt, double *work, int *iwork, double *q,
                    pmc_report *rep);
-/* Batches of n. guess_stride: 0 (one guess for all) or nq (one each); path != 0: sample
- * k > 0 starts from the solution of k - 1 when that one converged. reps: [n]. Returns the
- * number of samples that did not converge. */
+/* Batches of n. guess_stride: 0 (one guess for all) or nq (one each); path != 0: each
+ * sample after the first converged one starts from the last solution found. reps: [n].
+ * Returns the number of samples that did not converge. */
 PMC_API int pmc_fk_batch(const pmc_model *m, int n, const double *qa, const double *guess,
                          int guess_stride, int path, const pmc_options *opt, double *work,
                          int *iwork, double *q, pmc_report *reps);

@@ -29,7 +29,7 @@ int pmc_task_rows(const pmc_model *m, const pmc_task *t, const double *oMi, cons
 /* The workspace layout (offsets in doubles / ints), shared by every entry point:
  * oMi (12 nj), Jw (6 nv), D (6 nv) come first (pmc_residual uses only those). */
 typedef struct pmc_layout {
-    size_t oMi, Jw, D, c, ctry, G, A, F, b, x, pw, q, qtry, q0, qs, v, qa0, qav, doubles;
+    size_t oMi, Jw, D, c, ctry, G, A, F, b, x, pw, q, qtry, q0, qs, v, dq, qa0, qav, doubles;
     size_t piv, freev, sel, ints;
 } pmc_layout;
 
@@ -56,6 +56,7 @@ static inline pmc_layout pmc_layout_of(const pmc_model *m)
     L.q0 = o; o += nq;
     L.qs = o; o += nq;
     L.v = o; o += nv;
+    L.dq = o; o += nv;
     L.qa0 = o; o += na;
     L.qav = o; o += na;
     L.doubles = o;

@@ -1,0 +1,555 @@
+/* pmc: Newton solvers of the closures (FK) and of the closures plus a frame task (IK).
+ *
+ * The same iteration as pm_pin.chain.solve: Gauss-Newton steps on the closure rows the
+ * model lists as independent (plus every task row) over the free coordinates, exact when
+ * square, least squares when tall, least norm when wide; a rank-revealing SVD step where
+ * that system is singular; a step that does not reduce |[c; e]| is retried with a fresh
+ * Jacobian, then with Levenberg-Marquardt damping (x10 per failure, /10 per success); a
+ * step is at most PMC_MAX_STEP long; convergence is |[c; e]| <= tol on every row. The
+ * factors of one Jacobian are reused while each step shrinks |[c; e]|^2 by
+ * PMC_CHORD^2 (chord steps). The working mode (sign of det of the square system) of the
+ * guess is kept; when Newton from the guess fails or changes mode, the target is
+ * approached in 2, 4, 8, 16 equal steps. Nothing is kept between calls. */
+#include "pmc.h"
+#include "pmc_internal.h"
+#include "pmc_linalg.h"
+
+#include <math.h>
+#include <string.h>
+
+#define PMC_MAX_STEP 0.3
+#define PMC_RANK_RTOL 1e-9
+#define PMC_CHORD 1e-2
+#define PMC_STEP_TOL 1e-6 /* tolerance of the intermediate continuation steps */
+
+enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_PINV };
+
+typedef struct ws {
+    const pmc_model *m;
+    double *oMi, *Jw, *D, *c, *ctry, *G, *A, *F, *b, *x, *pw, *q, *qtry, *q0, *qs, *v, *dq;
+    double *qa0, *qav;
+    int *piv, *freev, *sel;
+    int nfree, nsel, ntask, op;
+    const pmc_task *task;
+} ws;
+
+static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
+{
+    pmc_layout L = pmc_layout_of(m);
+    w->m = m;
+    w->oMi = work + L.oMi;
+    w->Jw = work + L.Jw;
+    w->D = work + L.D;
+    w->c = work + L.c;
+    w->ctry = work + L.ctry;
+    w->G = work + L.G;
+    w->A = work + L.A;
+    w->F = work + L.F;
+    w->b = work + L.b;
+    w->x = work + L.x;
+    w->pw = work + L.pw;
+    w->q = work + L.q;
+    w->qtry = work + L.qtry;
+    w->q0 = work + L.q0;
+    w->qs = work + L.qs;
+    w->v = work + L.v;
+    w->dq = work + L.dq;
+    w->qa0 = work + L.qa0;
+    w->qav = work + L.qav;
+    w->piv = iwork + L.piv;
+    w->freev = iwork + L.freev;
+    w->sel = iwork + L.sel;
+    w->task = NULL;
+    w->ntask = 0;
+}
+
+static int task_nrows(const pmc_task *t)
+{
+    return t ? 3 * ((t->kind & PMC_TASK_POSITION ? 1 : 0) + (t->kind & PMC_TASK_ROTATION ? 1 : 0))
+             : 0;
+}
+
+static int all_finite(const double *a, int n)
+{
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(a[i]))
+            return 0;
+    return 1;
+}
+
+/* c (closure rows, then task rows) at q, and G when asked; returns |c|^2 */
+static double eval(ws *w, const double *q, double *c, int with_G)
+{
+    const pmc_model *m = w->m;
+    pmc_forward(m, q, w->oMi);
+    if (with_G)
+        pmc_joint_jacobians(m, q, w->oMi, w->Jw);
+    pmc_closure_rows(m, w->oMi, w->Jw, c, with_G ? w->G : NULL, w->D);
+    if (w->task)
+        pmc_task_rows(m, w->task, w->oMi, w->Jw, c + m->nrows,
+                      with_G ? w->G + (size_t)m->nrows * m->nv : NULL);
+    double n2 = 0.0;
+    for (int i = 0; i < m->nrows + w->ntask; ++i)
+        n2 += c[i] * c[i];
+    return n2;
+}
+
+/* A = G[sel][:, free] (nsel x nfree) */
+static void gather(ws *w)
+{
+    int nv = w->m->nv, n = w->nfree;
+    for (int i = 0; i < w->nsel; ++i) {
+        const double *g = w->G + (size_t)w->sel[i] * nv;
+        for (int j = 0; j < n; ++j)
+            w->A[i * n + j] = g[w->freev[j]];
+    }
+}
+
+/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) */
+static void gram(ws *w, int tall, double lam)
+{
+    int m = w->nsel, n = w->nfree, k = tall ? n : m;
+    const double *A = w->A;
+    for (int i = 0; i < k; ++i)
+        for (int j = 0; j <= i; ++j) {
+            double s = 0.0;
+            if (tall)
+                for (int r = 0; r < m; ++r)
+                    s += A[r * n + i] * A[r * n + j];
+            else
+                for (int r = 0; r < n; ++r)
+                    s += A[i * n + r] * A[j * n + r];
+            if (i == j)
+                s += lam;
+            w->F[i * k + j] = w->F[j * k + i] = s;
+        }
+}
+
+/* Factor the step operator of A; returns the sign of det A when square (else 0). */
+static int factor(ws *w)
+{
+    int m = w->nsel, n = w->nfree, sign = 0;
+    if (m == n) {
+        memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
+        w->op = pmc_lu_factor(n, w->F, w->piv, &sign) ? OP_PINV : OP_SQUARE;
+    } else {
+        gram(w, m > n, 0.0);
+        int s;
+        w->op = pmc_lu_factor(m > n ? n : m, w->F, w->piv, &s) ? OP_PINV : (m > n ? OP_TALL : OP_WIDE);
+    }
+    return sign;
+}
+
+/* dq = -(operator) b, b = c[sel]; returns 0 when dq is not finite */
+static int op_step(ws *w, const double *c, double *dq)
+{
+    int m = w->nsel, n = w->nfree;
+    for (int i = 0; i < m; ++i)
+        w->b[i] = c[w->sel[i]];
+    switch (w->op) {
+    case OP_SQUARE:
+        memcpy(w->x, w->b, (size_t)n * sizeof(double));
+        pmc_lu_solve(n, w->F, w->piv, w->x);
+        break;
+    case OP_TALL:
+        for (int j = 0; j < n; ++j) {
+            double s = 0.0;
+            for (int i = 0; i < m; ++i)
+                s += w->A[i * n + j] * w->b[i];
+            w->x[j] = s;
+        }
+        pmc_lu_solve(n, w->F, w->piv, w->x);
+        break;
+    case OP_WIDE:
+        pmc_lu_solve(m, w->F, w->piv, w->b);
+        for (int j = 0; j < n; ++j) {
+            double s = 0.0;
+            for (int i = 0; i < m; ++i)
+                s += w->A[i * n + j] * w->b[i];
+            w->x[j] = s;
+        }
+        break;
+    default:
+        pmc_pinv_solve(m, n, w->A, w->b, PMC_RANK_RTOL, w->x, w->pw);
+        break;
+    }
+    for (int j = 0; j < n; ++j)
+        dq[j] = -w->x[j];
+    return all_finite(dq, n);
+}
+
+/* the damped step (Levenberg-Marquardt) of A = G[sel][:, free] at the current q */
+static int damped_step(ws *w, const double *c, double lam, double *dq)
+{
+    int m = w->nsel, n = w->nfree, s;
+    for (int i = 0; i < m; ++i)
+        w->b[i] = c[w->sel[i]];
+    if (n <= m) {
+        gram(w, 1, lam);
+        for (int j = 0; j < n; ++j) {
+            double t = 0.0;
+            for (int i = 0; i < m; ++i)
+                t += w->A[i * n + j] * w->b[i];
+            w->x[j] = t;
+        }
+        if (pmc_lu_factor(n, w->F, w->piv, &s))
+            return 0;
+        pmc_lu_solve(n, w->F, w->piv, w->x);
+    } else {
+        gram(w, 0, lam);
+        if (pmc_lu_factor(m, w->F, w->piv, &s))
+            return 0;
+        pmc_lu_solve(m, w->F, w->piv, w->b);
+        for (int j = 0; j < n; ++j) {
+            double t = 0.0;
+            for (int i = 0; i < m; ++i)
+                t += w->A[i * n + j] * w->b[i];
+            w->x[j] = t;
+        }
+    }
+    for (int j = 0; j < n; ++j)
+        dq[j] = -w->x[j];
+    return all_finite(dq, n);
+}
+
+/* Working mode at q: sign of det A (square systems), 0 otherwise. Uses F, piv. */
+static int mode_at(ws *w, const double *q)
+{
+    eval(w, q, w->ctry, 1);
+    gather(w);
+    if (w->nsel != w->nfree)
+        return 0;
+    int sign, n = w->nfree;
+    memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
+    pmc_lu_factor(n, w->F, w->piv, &sign);
+    return sign;
+}
+
+/* Newton on the free coordinates of q (in place). Returns 1 when |c| <= tol. */
+static int newton(ws *w, double *q, double tol, int max_iter, int *iters, double *res)
+{
+    const pmc_model *m = w->m;
+    int nv = m->nv, n = w->nfree, have_op = 0, fresh = 0, g_here = 0, it;
+    double tol2 = tol * tol, lam = 0.0, n2 = eval(w, q, w->c, 0);
+    double *dq = w->dq;
+    for (it = 0; it <= max_iter; ++it) {
+        if (n2 <= tol2) {
+            *iters = it;
+            *res = sqrt(n2);
+            return 1;
+        }
+        if (it == max_iter)
+            break;
+        int ok;
+        if (lam == 0.0) {
+            if (!have_op) {
+                eval(w, q, w->c, 1);
+                gather(w);
+                factor(w);
+                have_op = fresh = g_here = 1;
+            }
+            ok = op_step(w, w->c, dq);
+        } else {
+            if (!g_here) {
+                eval(w, q, w->c, 1);
+                g_here = 1;
+            }
+            gather(w);
+            have_op = 0; /* the damped step overwrites the factors */
+            ok = damped_step(w, w->c, lam, dq);
+        }
+        if (!ok) {
+            lam = lam == 0.0 ? 1e-6 : 10.0 * lam;
+            if (lam > 1e6)
+                break;
+            continue;
+        }
+        double s2 = 0.0;
+        for (int j = 0; j < n; ++j)
+            s2 += dq[j] * dq[j];
+        if (s2 > PMC_MAX_STEP * PMC_MAX_STEP) {
+            double f = PMC_MAX_STEP / sqrt(s2);
+            for (int j = 0; j < n; ++j)
+                dq[j] *= f;
+        }
+        memset(w->v, 0, (size_t)nv * sizeof(double));
+        for (int j = 0; j < n; ++j)
+            w->v[w->freev[j]] = dq[j];
+        pmc_integrate(m, q, w->v, w->qtry);
+        double n2t = eval(w, w->qtry, w->ctry, 0);
+        if (n2t < n2) {
+            double ratio = n2t / n2;
+            memcpy(q, w->qtry, (size_t)m->nq * sizeof(double));
+            memcpy(w->c, w->ctry, (size_t)(m->nrows + w->ntask) * sizeof(double));
+            n2 = n2t;
+            g_here = 0;
+            if (lam > 0.0 || ratio > PMC_CHORD * PMC_CHORD)
+                have_op = 0;
+            fresh = 0;
+            lam = lam < 1e-9 ? 0.0 : 0.1 * lam;
+        } else if (have_op && !fresh) {
+            have_op = 0;
+        } else {
+            lam = lam == 0.0 ? 1e-6 : 10.0 * lam;
+            if (lam > 1e6)
+                break;
+        }
+    }
+    *iters = it;
+    *res = sqrt(n2);
+    return 0;
+}
+
+/* ------------------------------------------------------------------------ FK */
+static void set_actuated(const pmc_model *m, double *q, const double *qa)
+{
+    for (int a = 0; a < m->nactuated; ++a) {
+        int j = m->actuated_joint[a], i = m->idx_q[j];
+        if (m->kind[j] == PMC_JOINT_REVOLUTE_UNB) {
+            q[i] = cos(qa[a]);
+            q[i + 1] = sin(qa[a]);
+        } else {
+            q[i] = qa[a];
+        }
+    }
+}
+
+static void get_actuated(const pmc_model *m, const double *q, double *qa)
+{
+    for (int a = 0; a < m->nactuated; ++a) {
+        int j = m->actuated_joint[a], i = m->idx_q[j];
+        qa[a] = m->kind[j] == PMC_JOINT_REVOLUTE_UNB ? atan2(q[i + 1], q[i]) : q[i];
+    }
+}
+
+static void setup_rows(ws *w, const pmc_task *task, int fk)
+{
+    const pmc_model *m = w->m;
+    w->task = task;
+    w->ntask = task_nrows(task);
+    w->nsel = 0;
+    for (int r = 0; r < m->nsolver_rows; ++r)
+        w->sel[w->nsel++] = m->solver_rows[r];
+    for (int r = 0; r < w->ntask; ++r)
+        w->sel[w->nsel++] = m->nrows + r;
+    if (fk) {
+        w->nfree = m->npassive;
+        for (int k = 0; k < m->npassive; ++k)
+            w->freev[k] = m->passive_v[k];
+    } else {
+        w->nfree = m->nv;
+        for (int k = 0; k < m->nv; ++k)
+            w->freev[k] = k;
+    }
+}
+
+static int fk_one(ws *w, const double *qa, const double *guess, const pmc_options *opt,
+                  double *q, pmc_report *rep)
+{
+    const pmc_model *m = w->m;
+    int nq = m->nq, iters = 0, ref = 0;
+    double res = INFINITY;
+    rep->iterations = 0;
+    rep->residual = NAN;
+    rep->mode = 0;
+    if (!all_finite(qa, m->nactuated) || !all_finite(guess, nq)) {
+        memcpy(q, guess, (size_t)nq * sizeof(double));
+        return rep->status = PMC_BAD_INPUT;
+    }
+    setup_rows(w, NULL, 1);
+    memcpy(w->q0, guess, (size_t)nq * sizeof(double));
+    if (opt->keep_mode)
+        ref = mode_at(w, w->q0);
+    memcpy(q, w->q0, (size_t)nq * sizeof(double));
+    set_actuated(m, q, qa);
+    int status = PMC_NO_CONVERGENCE;
+    if (newton(w, q, opt->tol, opt->max_iter, &iters, &res)) {
+        int got = opt->keep_mode ? mode_at(w, q) : 0;
+        if (!opt->keep_mode || got == ref) {
+            rep->iterations = iters;
+            rep->residual = res;
+            rep->mode = got;
+            return rep->status = PMC_OK;
+        }
+        status = PMC_MODE_CHANGE;
+    }
+    /* the direct attempt failed: keep what it reports, approach the target in steps */
+    int first_iters = iters;
+    double first_res = res;
+    memcpy(w->qs, q, (size_t)nq * sizeof(double));
+    get_actuated(m, w->q0, w->qa0);
+    static const int steps[4] = {2, 4, 8, 16};
+    for (int s = 0; s < 4; ++s) {
+        int ns = steps[s], ok = 1;
+        memcpy(q, w->q0, (size_t)nq * sizeof(double));
+        for (int k = 1; k <= ns && ok; ++k) {
+            for (int a = 0; a < m->nactuated; ++a)
+                w->qav[a] = w->qa0[a] + (qa[a] - w->qa0[a]) * ((double)k / ns);
+            set_actuated(m, q, w->qav);
+            double tk = k == ns ? opt->tol : PMC_STEP_TOL;
+            if (!newton(w, q, tk, opt->max_iter, &iters, &res))
+                ok = 0;
+            else if (opt->keep_mode && mode_at(w, q) != ref)
+                ok = 0;
+        }
+        if (ok) {
+            rep->iterations = iters;
+            rep->residual = res;
+            rep->mode = ref;
+            return rep->status = PMC_OK;
+        }
+    }
+    memcpy(q, w->qs, (size_t)nq * sizeof(double));
+    rep->iterations = first_iters;
+    rep->residual = first_res;
+    return rep->status = status;
+}
+
+PMC_API int pmc_fk(const pmc_model *m, const double *qa, const double *guess,
+                   const pmc_options *opt, double *work, int *iwork, double *q,
+                   pmc_report *rep)
+{
+    ws w;
+    if (pmc_check(m) != PMC_MODEL_OK)
+        return rep->status = PMC_BAD_MODEL;
+    carve(&w, m, work, iwork);
+    return fk_one(&w, qa, guess, opt, q, rep);
+}
+
+PMC_API int pmc_fk_batch(const pmc_model *m, int n, const double *qa, const double *guess,
+                         int guess_stride, int path, const pmc_options *opt, double *work,
+                         int *iwork, double *q, pmc_report *reps)
+{
+    ws w;
+    int failed = 0, nq = m->nq;
+    if (pmc_check(m) != PMC_MODEL_OK) {
+        for (int k = 0; k < n; ++k)
+            reps[k].status = PMC_BAD_MODEL;
+        return n;
+    }
+    carve(&w, m, work, iwork);
+    const double *last = NULL; /* the last solution found, for a path */
+    for (int k = 0; k < n; ++k) {
+        const double *g = path && last ? last : guess + (size_t)k * guess_stride;
+        if (fk_one(&w, qa + (size_t)k * m->nactuated, g, opt, q + (size_t)k * nq, reps + k))
+            ++failed;
+        else
+            last = q + (size_t)k * nq;
+    }
+    return failed;
+}
+
+/* ------------------------------------------------------------------------ IK */
+static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_options *opt,
+                  double *q, pmc_report *rep)
+{
+    const pmc_model *m = w->m;
+    int nq = m->nq, iters = 0, ref = 0;
+    double res = INFINITY;
+    rep->iterations = 0;
+    rep->residual = NAN;
+    rep->mode = 0;
+    if (!all_finite(guess, nq) || !all_finite(task->position, 3) ||
+        !all_finite(task->rotation, 9) || !all_finite(task->frame, 12)) {
+        memcpy(q, guess, (size_t)nq * sizeof(double));
+        return rep->status = PMC_BAD_INPUT;
+    }
+    if (task->joint < 0 || task->joint >= m->njoints || task_nrows(task) == 0)
+        return rep->status = PMC_BAD_INPUT;
+    setup_rows(w, task, 0);
+    memcpy(w->q0, guess, (size_t)nq * sizeof(double));
+    if (opt->keep_mode)
+        ref = mode_at(w, w->q0);
+    memcpy(q, w->q0, (size_t)nq * sizeof(double));
+    int status = PMC_NO_CONVERGENCE;
+    if (newton(w, q, opt->tol, opt->max_iter, &iters, &res)) {
+        int got = opt->keep_mode ? mode_at(w, q) : 0;
+        if (!opt->keep_mode || got == ref) {
+            rep->iterations = iters;
+            rep->residual = res;
+            rep->mode = got;
+            return rep->status = PMC_OK;
+        }
+        status = PMC_MODE_CHANGE;
+    }
+    int first_iters = iters;
+    double first_res = res;
+    memcpy(w->qs, q, (size_t)nq * sizeof(double));
+    /* the frame's pose at the guess; the path to the target: a line and a geodesic */
+    double oMf0[12], R0tR[9], wr[3];
+    pmc_forward(m, w->q0, w->oMi);
+    pmc_frame_placement(w->oMi, task->joint, task->frame, oMf0);
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            R0tR[3 * i + j] = oMf0[i] * task->rotation[j] + oMf0[3 + i] * task->rotation[3 + j] +
+                              oMf0[6 + i] * task->rotation[6 + j];
+    pmc_log3(R0tR, wr);
+    pmc_task tk = *task;
+    static const int steps[4] = {2, 4, 8, 16};
+    for (int s = 0; s < 4; ++s) {
+        int ns = steps[s], ok = 1;
+        memcpy(q, w->q0, (size_t)nq * sizeof(double));
+        for (int k = 1; k <= ns && ok; ++k) {
+            double f = (double)k / ns, wk[3] = {f * wr[0], f * wr[1], f * wr[2]}, E[9];
+            for (int i = 0; i < 3; ++i)
+                tk.position[i] = oMf0[9 + i] + f * (task->position[i] - oMf0[9 + i]);
+            pmc_exp3(wk, E);
+            for (int i = 0; i < 3; ++i)
+                for (int j = 0; j < 3; ++j)
+                    tk.rotation[3 * i + j] = oMf0[3 * i] * E[j] + oMf0[3 * i + 1] * E[3 + j] +
+                                             oMf0[3 * i + 2] * E[6 + j];
+            w->task = &tk;
+            double tol_k = k == ns ? opt->tol : PMC_STEP_TOL;
+            int conv = newton(w, q, tol_k, opt->max_iter, &iters, &res);
+            w->task = task; /* the mode is that of the final task's system */
+            if (!conv)
+                ok = 0;
+            else if (opt->keep_mode && mode_at(w, q) != ref)
+                ok = 0;
+        }
+        if (ok) {
+            rep->iterations = iters;
+            rep->residual = res;
+            rep->mode = ref;
+            return rep->status = PMC_OK;
+        }
+    }
+    memcpy(q, w->qs, (size_t)nq * sizeof(double));
+    rep->iterations = first_iters;
+    rep->residual = first_res;
+    return rep->status = status;
+}
+
+PMC_API int pmc_ik(const pmc_model *m, const pmc_task *task, const double *guess,
+                   const pmc_options *opt, double *work, int *iwork, double *q,
+                   pmc_report *rep)
+{
+    ws w;
+    if (pmc_check(m) != PMC_MODEL_OK)
+        return rep->status = PMC_BAD_MODEL;
+    carve(&w, m, work, iwork);
+    return ik_one(&w, task, guess, opt, q, rep);
+}
+
+PMC_API int pmc_ik_batch(const pmc_model *m, int n, const pmc_task *tasks, const double *guess,
+                         int guess_stride, int path, const pmc_options *opt, double *work,
+                         int *iwork, double *q, pmc_report *reps)
+{
+    ws w;
+    int failed = 0, nq = m->nq;
+    if (pmc_check(m) != PMC_MODEL_OK) {
+        for (int k = 0; k < n; ++k)
+            reps[k].status = PMC_BAD_MODEL;
+        return n;
+    }
+    carve(&w, m, work, iwork);
+    const double *last = NULL;
+    for (int k = 0; k < n; ++k) {
+        const double *g = path && last ? last : guess + (size_t)k * guess_stride;
+        if (ik_one(&w, tasks + k, g, opt, q + (size_t)k * nq, reps + k))
+            ++failed;
+        else
+            last = q + (size_t)k * nq;
+    }
+    return failed;
+}
