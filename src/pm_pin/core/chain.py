@@ -198,8 +198,27 @@ class CoreChain:
         self._act_q = a.idx_q[a.actuated_joint].astype(np.intp)
         self._act_unb = a.kind[a.actuated_joint] == 2
         self._opt = _Options(DEFAULT_TOL, 50, 1)
+        self._opt_other = _Options(DEFAULT_TOL, 50, 1)  # non-default settings, set per call
         self._rep = _Report()
         self._task = _Task()
+        # Hot-path buffers with fixed addresses (numpy's .ctypes costs microseconds per use):
+        # the inputs are copied in, the outputs copied out; nothing in them outlives a call.
+        self._qa_in = np.zeros(max(self.n_actuated, 1))
+        self._qa_view = self._qa_in[: self.n_actuated]
+        self._q_in = np.zeros(self.nq)
+        self._q_out = np.zeros(self.nq)
+        ds = ctypes.sizeof(_dbl)
+        task_doubles = np.frombuffer(self._task, dtype=np.float64, count=ctypes.sizeof(_Task) // ds)
+        self._task_frame = task_doubles[_Task.frame.offset // ds :][:12]
+        self._task_pos = task_doubles[_Task.position.offset // ds :][:3]
+        self._task_rot = task_doubles[_Task.rotation.offset // ds :][:9].reshape(3, 3)
+        vp = ctypes.c_void_p
+        self._p = {
+            "m": vp(self._mp), "w": vp(self._wp), "iw": vp(self._iwp),
+            "qa": vp(_ptr(self._qa_in)), "q": vp(_ptr(self._q_in)), "out": vp(_ptr(self._q_out)),
+            "opt": vp(ctypes.addressof(self._opt)), "opt2": vp(ctypes.addressof(self._opt_other)),
+            "rep": vp(ctypes.addressof(self._rep)), "task": vp(ctypes.addressof(self._task)),
+        }  # fmt: skip
 
     # ----------------------------------------------------------- constructors
     @classmethod
@@ -230,10 +249,11 @@ class CoreChain:
         return arr
 
     def _frame(self, frame: str | tuple[int, ArrayLike]) -> tuple[int, FloatArray]:
-        if isinstance(frame, str):
-            if frame not in self.frames:
+        if type(frame) is str:
+            found = self.frames.get(frame)
+            if found is None:
                 raise InvalidArgument("frame", f"{frame!r} is not a frame of the model")
-            return self.frames[frame]
+            return found
         joint, placement = frame
         return int(joint), np.ascontiguousarray(placement, dtype=np.float64).reshape(12)
 
@@ -297,9 +317,10 @@ class CoreChain:
     def residual(self, q: ArrayLike) -> FloatArray:
         """Closure residual c(q), (n_constraints,): [m] for positions, [rad] for
         orientations (as ChainModel.residual)."""
-        qv = self._q(q)
+        p = self._p
+        self._load(self._q_in, q, "q")
         c = np.empty(self.n_constraints)
-        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, self._iwp, _ptr(c), None)
+        self._fn["pmc_residual"](p["m"], p["q"], p["w"], p["iw"], _ptr(c), None)
         return c
 
     def residual_and_jacobian(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -335,14 +356,27 @@ class CoreChain:
 
     # ------------------------------------------------------------------ solvers
     def _options(self, tol: float, max_iter: int, keep_mode: bool) -> _Options:
-        opt = self._opt
-        if opt.tol != tol or opt.max_iter != max_iter or opt.keep_mode != int(keep_mode):
-            if not (tol > 0.0 and math.isfinite(tol)):
-                raise InvalidArgument("tol", f"must be a positive finite number, got {tol!r}")
-            if type(max_iter) is not int or max_iter < 0:
-                raise InvalidArgument("max_iter", f"must be an int >= 0, got {max_iter!r}")
-            opt = _Options(float(tol), max_iter, int(bool(keep_mode)))
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            return self._opt
+        if not (tol > 0.0 and math.isfinite(tol)):
+            raise InvalidArgument("tol", f"must be a positive finite number, got {tol!r}")
+        if type(max_iter) is not int or max_iter < 0:
+            raise InvalidArgument("max_iter", f"must be an int >= 0, got {max_iter!r}")
+        opt = self._opt_other
+        opt.tol, opt.max_iter, opt.keep_mode = float(tol), max_iter, int(bool(keep_mode))
         return opt
+
+    def _options_ptr(self, tol: float, max_iter: int, keep_mode: bool) -> ctypes.c_void_p:
+        opt = self._options(tol, max_iter, keep_mode)
+        return self._p["opt"] if opt is self._opt else self._p["opt2"]
+
+    def _load(self, buf: FloatArray, value: ArrayLike, name: str) -> None:
+        """Copy ``value`` into ``buf`` (same shape, else InvalidArgument)."""
+        if type(value) is not np.ndarray or value.shape != buf.shape:
+            value = np.asarray(value, dtype=np.float64)
+            if value.shape != buf.shape:
+                raise InvalidArgument(name, f"must have shape {buf.shape}, got {value.shape}")
+        np.copyto(buf, value)
 
     def _guess(self, guess: ArrayLike | None) -> FloatArray:
         if guess is None:
@@ -357,14 +391,6 @@ class CoreChain:
         if rep.status == MODE_CHANGE:
             what = f"{what}: Newton from the guess changed the working mode"
         raise ConvergenceError(f"{what} (|c| in m or rad)", rep.iterations, rep.residual, tol)
-
-    def _actuated_values(self, qa: ArrayLike) -> FloatArray:
-        arr = np.ascontiguousarray(qa, dtype=np.float64)
-        if arr.shape != (self.n_actuated,):
-            raise InvalidArgument(
-                "actuated values", f"must have shape ({self.n_actuated},), got {arr.shape}"
-            )
-        return arr
 
     def fk(
         self,
@@ -384,18 +410,16 @@ class CoreChain:
             InvalidArgument: ``qa`` or the guess of the wrong shape or not finite.
             ConvergenceError: no solution in the guess's assembly mode was found.
         """
-        target = self._actuated_values(qa)
-        g = self._guess(guess)
-        q = np.empty(self.nq)
-        rep = self._rep
-        opt = self._options(tol, max_iter, keep_mode)  # alive until the call returns
+        p = self._p
+        self._load(self._qa_view, qa, "actuated values")
+        self._load(self._q_in, self._guess(guess), "guess")
         status = self._fn["pmc_fk"](
-            self._mp, _ptr(target), _ptr(g), ctypes.addressof(opt), self._wp, self._iwp,
-            _ptr(q), ctypes.addressof(rep),
+            p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
+            p["iw"], p["out"], p["rep"],
         )  # fmt: skip
         if status:
-            self._raise("compiled closed-loop FK", rep, tol)
-        return q
+            self._raise("compiled closed-loop FK", self._rep, tol)
+        return self._q_out.copy()
 
     def _make_task(
         self,
@@ -409,6 +433,13 @@ class CoreChain:
             raise InvalidArgument("position, rotation", "give a target position, rotation or both")
         task.kind = _TASKS[(position is not None, rotation is not None)]
         task.joint = joint
+        if task is self._task:  # the hot path: numpy views of the struct
+            np.copyto(self._task_frame, placement)
+            if position is not None:
+                self._load(self._task_pos, position, "position")
+            if rotation is not None:
+                self._load(self._task_rot, rotation, "rotation")
+            return
         task.frame[:] = placement.tolist()
         if position is not None:
             p = np.asarray(position, dtype=float)
@@ -444,20 +475,17 @@ class CoreChain:
             InvalidArgument: a bad frame, target shape, or a target or guess not finite.
             ConvergenceError: out of reach, at a singularity, or only in another mode.
         """
-        task = self._task
-        self._make_task(task, frame, position, rotation)
-        g = self._guess(guess)
-        q = np.empty(self.nq)
-        rep = self._rep
-        opt = self._options(tol, max_iter, keep_mode)
+        p = self._p
+        self._make_task(self._task, frame, position, rotation)
+        self._load(self._q_in, self._guess(guess), "guess")
         status = self._fn["pmc_ik"](
-            self._mp, ctypes.addressof(task), _ptr(g), ctypes.addressof(opt), self._wp,
-            self._iwp, _ptr(q), ctypes.addressof(rep),
+            p["m"], p["task"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
+            p["iw"], p["out"], p["rep"],
         )  # fmt: skip
         if status:
             name = frame if isinstance(frame, str) else f"on joint {frame[0]}"
-            self._raise(f"compiled closed-loop IK of frame {name!r}", rep, tol)
-        return q
+            self._raise(f"compiled closed-loop IK of frame {name!r}", self._rep, tol)
+        return self._q_out.copy()
 
     def _batch_guesses(self, guess: ArrayLike | None, n: int) -> tuple[FloatArray, int]:
         if guess is None:

@@ -5,9 +5,17 @@
 #include <math.h>
 #include <stddef.h>
 
-int pmc_lu_factor(int n, double *A, int *piv, int *sign)
+int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol)
 {
-    int s = 1;
+    int s = 1, singular = 0;
+    double amax = 0.0;
+    for (int i = 0; i < n * n; ++i)
+        if (fabs(A[i]) > amax)
+            amax = fabs(A[i]);
+    if (!isfinite(amax)) {
+        *sign = 0;
+        return 1;
+    }
     for (int k = 0; k < n; ++k) {
         int p = k;
         double best = fabs(A[k * n + k]);
@@ -19,10 +27,12 @@ int pmc_lu_factor(int n, double *A, int *piv, int *sign)
             }
         }
         piv[k] = p;
-        if (!(best > 0.0) || !isfinite(best)) {
+        if (!(best > 0.0)) {
             *sign = 0;
             return 1;
         }
+        if (!(best > rtol * amax))
+            singular = 1;
         if (p != k) {
             s = -s;
             for (int j = 0; j < n; ++j) {
@@ -43,7 +53,7 @@ int pmc_lu_factor(int n, double *A, int *piv, int *sign)
         }
     }
     *sign = s;
-    return 0;
+    return singular;
 }
 
 void pmc_lu_solve(int n, const double *LU, const int *piv, double *b)
@@ -112,13 +122,11 @@ static void jacobi_svd(int r, int s, double *U, double *V)
     }
 }
 
-void pmc_pinv_solve(int m, int n, const double *A, const double *b, double rtol, double *x,
-                    double *work)
+void pmc_pinv(int m, int n, const double *A, double rtol, double *P, double *work)
 {
     int tall = m >= n;
     int r = tall ? m : n, s = tall ? n : m; /* B = A (tall) or A^T (wide), r x s */
-    double *U = work, *V = U + (size_t)r * s, *sig = V + (size_t)s * s, *tmp = sig + s;
-    /* columns of B, contiguous */
+    double *U = work, *V = U + (size_t)r * s, *sig = V + (size_t)s * s;
     for (int j = 0; j < s; ++j)
         for (int i = 0; i < r; ++i)
             U[(size_t)j * r + i] = tall ? A[i * n + j] : A[j * n + i];
@@ -132,40 +140,24 @@ void pmc_pinv_solve(int m, int n, const double *A, const double *b, double rtol,
         if (sig[j] > smax)
             smax = sig[j];
     }
-    double cut = rtol * smax;
-    if (tall) {
-        /* A = U S V^T: x = V S^-1 (U^T b), with u_j = U_j / s_j: coefficient (U_j . b) / s_j^2 */
-        for (int j = 0; j < s; ++j) {
-            double d = 0.0;
-            if (sig[j] > cut && sig[j] > 0.0) {
-                for (int i = 0; i < r; ++i)
-                    d += U[(size_t)j * r + i] * b[i];
-                d /= sig[j] * sig[j];
+    /* the columns of U are u_j s_j: B^+ = sum_j v_j (u_j s_j)^T / s_j^2 (s x r) */
+    for (int j = 0; j < s; ++j)
+        sig[j] = (sig[j] > rtol * smax && sig[j] > 0.0) ? 1.0 / (sig[j] * sig[j]) : 0.0;
+    if (tall) { /* P = A^+ = B^+, n x m: P[a][i] = sum_j V[a][j] U_j[i] / s_j^2 */
+        for (int a = 0; a < n; ++a)
+            for (int i = 0; i < m; ++i) {
+                double t = 0.0;
+                for (int j = 0; j < s; ++j)
+                    t += V[a * s + j] * U[(size_t)j * r + i] * sig[j];
+                P[a * m + i] = t;
             }
-            tmp[j] = d;
-        }
-        for (int i = 0; i < n; ++i) {
-            double v = 0.0;
-            for (int j = 0; j < s; ++j)
-                v += V[i * s + j] * tmp[j];
-            x[i] = v;
-        }
-    } else {
-        /* A^T = U S V^T, A = V S U^T: x = U S^-1 (V^T b) = sum_j U_j (V_j . b) / s_j^2 */
-        for (int j = 0; j < s; ++j) {
-            double d = 0.0;
-            if (sig[j] > cut && sig[j] > 0.0) {
-                for (int i = 0; i < m; ++i)
-                    d += V[i * s + j] * b[i];
-                d /= sig[j] * sig[j];
+    } else { /* P = A^+ = (B^+)^T, n x m: P[a][i] = sum_j U_j[a] V[i][j] / s_j^2 */
+        for (int a = 0; a < n; ++a)
+            for (int i = 0; i < m; ++i) {
+                double t = 0.0;
+                for (int j = 0; j < s; ++j)
+                    t += U[(size_t)j * r + a] * V[i * s + j] * sig[j];
+                P[a * m + i] = t;
             }
-            tmp[j] = d;
-        }
-        for (int i = 0; i < n; ++i) {
-            double v = 0.0;
-            for (int j = 0; j < s; ++j)
-                v += U[(size_t)j * r + i] * tmp[j];
-            x[i] = v;
-        }
     }
 }

@@ -21,6 +21,11 @@
 #define PMC_RANK_RTOL 1e-9
 #define PMC_CHORD 1e-2
 #define PMC_STEP_TOL 1e-6 /* tolerance of the intermediate continuation steps */
+/* pivots of the LU (relative to the largest entry) below which a system is taken as
+ * singular and stepped on by the SVD: square systems, and Gram matrices (A^T A, A A^T,
+ * whose pivots go as the squared singular values) */
+#define PMC_LU_RTOL 1e-13
+#define PMC_GRAM_RTOL 1e-15
 
 enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_PINV };
 
@@ -131,12 +136,16 @@ static int factor(ws *w)
     int m = w->nsel, n = w->nfree, sign = 0;
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-        w->op = pmc_lu_factor(n, w->F, w->piv, &sign) ? OP_PINV : OP_SQUARE;
+        w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL) ? OP_PINV : OP_SQUARE;
     } else {
         gram(w, m > n, 0.0);
         int s;
-        w->op = pmc_lu_factor(m > n ? n : m, w->F, w->piv, &s) ? OP_PINV : (m > n ? OP_TALL : OP_WIDE);
+        w->op = pmc_lu_factor(m > n ? n : m, w->F, w->piv, &s, PMC_GRAM_RTOL)
+                    ? OP_PINV
+                    : (m > n ? OP_TALL : OP_WIDE);
     }
+    if (w->op == OP_PINV) /* the pseudo-inverse, n x m, in F (F holds max(m, n)^2) */
+        pmc_pinv(m, n, w->A, PMC_RANK_RTOL, w->F, w->pw);
     return sign;
 }
 
@@ -170,7 +179,12 @@ static int op_step(ws *w, const double *c, double *dq)
         }
         break;
     default:
-        pmc_pinv_solve(m, n, w->A, w->b, PMC_RANK_RTOL, w->x, w->pw);
+        for (int j = 0; j < n; ++j) {
+            double t = 0.0;
+            for (int i = 0; i < m; ++i)
+                t += w->F[j * m + i] * w->b[i];
+            w->x[j] = t;
+        }
         break;
     }
     for (int j = 0; j < n; ++j)
@@ -192,12 +206,12 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
                 t += w->A[i * n + j] * w->b[i];
             w->x[j] = t;
         }
-        if (pmc_lu_factor(n, w->F, w->piv, &s))
+        if (pmc_lu_factor(n, w->F, w->piv, &s, 0.0))
             return 0;
         pmc_lu_solve(n, w->F, w->piv, w->x);
     } else {
         gram(w, 0, lam);
-        if (pmc_lu_factor(m, w->F, w->piv, &s))
+        if (pmc_lu_factor(m, w->F, w->piv, &s, 0.0))
             return 0;
         pmc_lu_solve(m, w->F, w->piv, w->b);
         for (int j = 0; j < n; ++j) {
@@ -212,25 +226,29 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
     return all_finite(dq, n);
 }
 
-/* Working mode at q: sign of det A (square systems), 0 otherwise. Uses F, piv. */
+/* Working mode at q: sign of det A (square systems), 0 otherwise. It leaves the step
+ * operator of the system at q factored (A, F, piv, op): the next Newton may start with it. */
 static int mode_at(ws *w, const double *q)
 {
     eval(w, q, w->ctry, 1);
     gather(w);
-    if (w->nsel != w->nfree)
-        return 0;
-    int sign, n = w->nfree;
-    memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-    pmc_lu_factor(n, w->F, w->piv, &sign);
-    return sign;
+    return factor(w);
 }
 
-/* Newton on the free coordinates of q (in place). Returns 1 when |c| <= tol. */
-static int newton(ws *w, double *q, double tol, int max_iter, int *iters, double *res)
+/* Newton on the free coordinates of q (in place). Returns 1 when |c| <= tol.
+ * given: 0, or the operator factored by mode_at is ready: 1 made at another point (a
+ * chord operator), 2 made at q itself. */
+static int newton(ws *w, double *q, double tol, int max_iter, int given, int *iters,
+                  double *res)
 {
     const pmc_model *m = w->m;
-    int nv = m->nv, n = w->nfree, have_op = 0, fresh = 0, g_here = 0, it;
-    double tol2 = tol * tol, lam = 0.0, n2 = eval(w, q, w->c, 0);
+    int nv = m->nv, n = w->nfree, have_op = given > 0, fresh = given == 2, g_here = fresh, it;
+    double tol2 = tol * tol, lam = 0.0, n2 = eval(w, q, w->c, !have_op);
+    if (!have_op) { /* the Jacobian came with c: the operator of q */
+        gather(w);
+        factor(w);
+        have_op = fresh = g_here = 1;
+    }
     double *dq = w->dq;
     for (it = 0; it <= max_iter; ++it) {
         if (n2 <= tol2) {
@@ -243,7 +261,8 @@ static int newton(ws *w, double *q, double tol, int max_iter, int *iters, double
         int ok;
         if (lam == 0.0) {
             if (!have_op) {
-                eval(w, q, w->c, 1);
+                if (!g_here)
+                    eval(w, q, w->c, 1);
                 gather(w);
                 factor(w);
                 have_op = fresh = g_here = 1;
@@ -358,14 +377,19 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
     }
     setup_rows(w, NULL, 1);
     memcpy(w->q0, guess, (size_t)nq * sizeof(double));
-    if (opt->keep_mode)
+    /* a working mode exists where the system is square (elsewhere its sign is 0 at every
+     * q, as in chain/solve.py, and nothing is checked) */
+    int keep = opt->keep_mode && w->nsel == w->nfree;
+    if (keep)
         ref = mode_at(w, w->q0);
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
     set_actuated(m, q, qa);
     int status = PMC_NO_CONVERGENCE;
-    if (newton(w, q, opt->tol, opt->max_iter, &iters, &res)) {
-        int got = opt->keep_mode ? mode_at(w, q) : 0;
-        if (!opt->keep_mode || got == ref) {
+    /* the first step with the operator of the guess (a chord step: it is kept if it
+     * contracts, else Newton takes the Jacobian where it is) */
+    if (newton(w, q, opt->tol, opt->max_iter, keep ? 1 : 0, &iters, &res)) {
+        int got = keep ? mode_at(w, q) : 0;
+        if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
             rep->mode = got;
@@ -387,9 +411,9 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
                 w->qav[a] = w->qa0[a] + (qa[a] - w->qa0[a]) * ((double)k / ns);
             set_actuated(m, q, w->qav);
             double tk = k == ns ? opt->tol : PMC_STEP_TOL;
-            if (!newton(w, q, tk, opt->max_iter, &iters, &res))
+            if (!newton(w, q, tk, opt->max_iter, 0, &iters, &res))
                 ok = 0;
-            else if (opt->keep_mode && mode_at(w, q) != ref)
+            else if (keep && mode_at(w, q) != ref)
                 ok = 0;
         }
         if (ok) {
@@ -458,13 +482,14 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
         return rep->status = PMC_BAD_INPUT;
     setup_rows(w, task, 0);
     memcpy(w->q0, guess, (size_t)nq * sizeof(double));
-    if (opt->keep_mode)
+    int keep = opt->keep_mode && w->nsel == w->nfree;
+    if (keep)
         ref = mode_at(w, w->q0);
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
     int status = PMC_NO_CONVERGENCE;
-    if (newton(w, q, opt->tol, opt->max_iter, &iters, &res)) {
-        int got = opt->keep_mode ? mode_at(w, q) : 0;
-        if (!opt->keep_mode || got == ref) {
+    if (newton(w, q, opt->tol, opt->max_iter, keep ? 2 : 0, &iters, &res)) {
+        int got = keep ? mode_at(w, q) : 0;
+        if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
             rep->mode = got;
@@ -500,11 +525,11 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
                                              oMf0[3 * i + 2] * E[6 + j];
             w->task = &tk;
             double tol_k = k == ns ? opt->tol : PMC_STEP_TOL;
-            int conv = newton(w, q, tol_k, opt->max_iter, &iters, &res);
+            int conv = newton(w, q, tol_k, opt->max_iter, 0, &iters, &res);
             w->task = task; /* the mode is that of the final task's system */
             if (!conv)
                 ok = 0;
-            else if (opt->keep_mode && mode_at(w, q) != ref)
+            else if (keep && mode_at(w, q) != ref)
                 ok = 0;
         }
         if (ok) {
