@@ -12,7 +12,9 @@ from glob import glob
 from setuptools import Extension, setup
 
 CORE = "src/pm_pin/core/"
-flags = [] if sys.platform == "win32" else ["-std=c99", "-O2", "-Wall", "-Wextra"]
+flags = (
+    [] if sys.platform == "win32" else ["-std=c99", "-O3", "-fno-math-errno", "-Wall", "-Wextra"]
+)
 
 setup(
     ext_modules=[

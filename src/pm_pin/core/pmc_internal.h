@@ -29,8 +29,8 @@ int pmc_task_rows(const pmc_model *m, const pmc_task *t, const double *oMi, cons
 /* The workspace layout (offsets in doubles / ints), shared by every entry point:
  * oMi (12 nj), Jw (6 nv), D (6 nv) come first (pmc_residual uses only those). */
 typedef struct pmc_layout {
-    size_t oMi, Jw, D, c, ctry, G, A, F, b, x, pw, q, qtry, q0, qs, v, dq, qa0, qav, doubles;
-    size_t piv, freev, sel, ints;
+    size_t oMi, Jw, D, c, ctry, G, A, F, F2, b, x, pw, q, qtry, q0, qs, v, dq, qa0, qav, doubles;
+    size_t piv, piv2, freev, sel, ints;
 } pmc_layout;
 
 static inline pmc_layout pmc_layout_of(const pmc_model *m)
@@ -48,9 +48,10 @@ static inline pmc_layout pmc_layout_of(const pmc_model *m)
     L.G = o; o += mt * nv;
     L.A = o; o += ms * nv;
     L.F = o; o += big * big;
+    L.F2 = o; o += big * big;
     L.b = o; o += big;
     L.x = o; o += big;
-    L.pw = o; o += ms * nv + big * big + 2 * big;
+    L.pw = o; o += big;
     L.q = o; o += nq;
     L.qtry = o; o += nq;
     L.q0 = o; o += nq;
@@ -62,6 +63,7 @@ static inline pmc_layout pmc_layout_of(const pmc_model *m)
     L.doubles = o;
     o = 0;
     L.piv = o; o += big;
+    L.piv2 = o; o += big;
     L.freev = o; o += nv;
     L.sel = o; o += ms;
     L.ints = o + nj;

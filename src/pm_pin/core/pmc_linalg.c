@@ -1,5 +1,6 @@
-/* Small dense linear algebra for pmc: LU with partial pivoting, and a least-norm
- * least-squares solve through a one-sided (Hestenes) Jacobi SVD. C99, no allocation. */
+/* Small dense linear algebra for pmc: LU with partial pivoting, and a rank-revealing
+ * (pivoted) Cholesky of Gram matrices for rank-deficient least squares. C99, no
+ * allocation. */
 #include "pmc_linalg.h"
 
 #include <math.h>
@@ -80,84 +81,71 @@ void pmc_lu_solve(int n, const double *LU, const int *piv, double *b)
     }
 }
 
-/* One-sided Jacobi SVD of B (r x s, r >= s), given as its s columns of length r stored
- * contiguously in U (column j at U + j*r). On return the columns of U are U_j sigma_j and
- * V (s x s, row-major) holds the right singular vectors in its columns. */
-static void jacobi_svd(int r, int s, double *U, double *V)
+/* Pivoted Cholesky of the symmetric positive semi-definite n x n matrix S (lower
+ * triangle used), in place: P^T S P = L L^T on the first `rank` pivots, the largest
+ * remaining diagonal taken at each step, stopping when it is not above rtol * max S_ii. */
+int pmc_pchol_factor(int n, double *S, int *perm, double rtol)
 {
-    for (int i = 0; i < s; ++i)
-        for (int j = 0; j < s; ++j)
-            V[i * s + j] = (i == j) ? 1.0 : 0.0;
-    for (int sweep = 0; sweep < 60; ++sweep) {
-        int rotated = 0;
-        for (int p = 0; p < s - 1; ++p) {
-            for (int k = p + 1; k < s; ++k) {
-                double *up = U + (size_t)p * r, *uk = U + (size_t)k * r;
-                double a = 0.0, b = 0.0, g = 0.0;
-                for (int i = 0; i < r; ++i) {
-                    a += up[i] * up[i];
-                    b += uk[i] * uk[i];
-                    g += up[i] * uk[i];
-                }
-                if (g == 0.0 || fabs(g) <= 1e-15 * sqrt(a * b))
-                    continue;
-                rotated = 1;
-                double zeta = (b - a) / (2.0 * g);
-                double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
-                double c = 1.0 / sqrt(1.0 + t * t), sn = c * t;
-                for (int i = 0; i < r; ++i) {
-                    double x = up[i], y = uk[i];
-                    up[i] = c * x - sn * y;
-                    uk[i] = sn * x + c * y;
-                }
-                for (int i = 0; i < s; ++i) {
-                    double x = V[i * s + p], y = V[i * s + k];
-                    V[i * s + p] = c * x - sn * y;
-                    V[i * s + k] = sn * x + c * y;
-                }
-            }
-        }
-        if (!rotated)
-            break;
+    double dmax = 0.0;
+    for (int i = 0; i < n; ++i) {
+        perm[i] = i;
+        if (S[i * n + i] > dmax)
+            dmax = S[i * n + i];
     }
+    if (!isfinite(dmax))
+        return 0;
+    double cut = rtol * dmax;
+    for (int k = 0; k < n; ++k) {
+        int p = k;
+        for (int i = k + 1; i < n; ++i)
+            if (S[i * n + i] > S[p * n + p])
+                p = i;
+        if (!(S[p * n + p] > cut))
+            return k;
+        if (p != k) { /* symmetric swap of k and p (the full rows and columns) */
+            for (int j = 0; j < n; ++j) {
+                double t = S[k * n + j];
+                S[k * n + j] = S[p * n + j];
+                S[p * n + j] = t;
+            }
+            for (int i = 0; i < n; ++i) {
+                double t = S[i * n + k];
+                S[i * n + k] = S[i * n + p];
+                S[i * n + p] = t;
+            }
+            int t = perm[k];
+            perm[k] = perm[p];
+            perm[p] = t;
+        }
+        double d = sqrt(S[k * n + k]);
+        S[k * n + k] = d;
+        for (int i = k + 1; i < n; ++i)
+            S[i * n + k] /= d;
+        for (int j = k + 1; j < n; ++j)
+            for (int i = j; i < n; ++i) {
+                S[i * n + j] -= S[i * n + k] * S[j * n + k];
+                S[j * n + i] = S[i * n + j];
+            }
+    }
+    return n;
 }
 
-void pmc_pinv(int m, int n, const double *A, double rtol, double *P, double *work)
+void pmc_pchol_solve(int n, int rank, const double *L, const int *perm, double *b, double *tmp)
 {
-    int tall = m >= n;
-    int r = tall ? m : n, s = tall ? n : m; /* B = A (tall) or A^T (wide), r x s */
-    double *U = work, *V = U + (size_t)r * s, *sig = V + (size_t)s * s;
-    for (int j = 0; j < s; ++j)
-        for (int i = 0; i < r; ++i)
-            U[(size_t)j * r + i] = tall ? A[i * n + j] : A[j * n + i];
-    jacobi_svd(r, s, U, V);
-    double smax = 0.0;
-    for (int j = 0; j < s; ++j) {
-        double a = 0.0;
-        for (int i = 0; i < r; ++i)
-            a += U[(size_t)j * r + i] * U[(size_t)j * r + i];
-        sig[j] = sqrt(a);
-        if (sig[j] > smax)
-            smax = sig[j];
+    for (int i = 0; i < rank; ++i) {
+        double s = b[perm[i]];
+        for (int j = 0; j < i; ++j)
+            s -= L[i * n + j] * tmp[j];
+        tmp[i] = s / L[i * n + i];
     }
-    /* the columns of U are u_j s_j: B^+ = sum_j v_j (u_j s_j)^T / s_j^2 (s x r) */
-    for (int j = 0; j < s; ++j)
-        sig[j] = (sig[j] > rtol * smax && sig[j] > 0.0) ? 1.0 / (sig[j] * sig[j]) : 0.0;
-    if (tall) { /* P = A^+ = B^+, n x m: P[a][i] = sum_j V[a][j] U_j[i] / s_j^2 */
-        for (int a = 0; a < n; ++a)
-            for (int i = 0; i < m; ++i) {
-                double t = 0.0;
-                for (int j = 0; j < s; ++j)
-                    t += V[a * s + j] * U[(size_t)j * r + i] * sig[j];
-                P[a * m + i] = t;
-            }
-    } else { /* P = A^+ = (B^+)^T, n x m: P[a][i] = sum_j U_j[a] V[i][j] / s_j^2 */
-        for (int a = 0; a < n; ++a)
-            for (int i = 0; i < m; ++i) {
-                double t = 0.0;
-                for (int j = 0; j < s; ++j)
-                    t += U[(size_t)j * r + a] * V[i * s + j] * sig[j];
-                P[a * m + i] = t;
-            }
+    for (int i = rank - 1; i >= 0; --i) {
+        double s = tmp[i];
+        for (int j = i + 1; j < rank; ++j)
+            s -= L[j * n + i] * tmp[j];
+        tmp[i] = s / L[i * n + i];
     }
+    for (int i = 0; i < n; ++i)
+        b[i] = 0.0;
+    for (int i = 0; i < rank; ++i)
+        b[perm[i]] = tmp[i];
 }

@@ -8,9 +8,12 @@
 int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol);
 /* Solve A x = b with the factors of pmc_lu_factor; b is overwritten by x. */
 void pmc_lu_solve(int n, const double *LU, const int *piv, double *b);
-/* The pseudo-inverse P (n x m, row-major) of the m x n matrix A, by a one-sided Jacobi
- * SVD; singular values not above rtol * (largest) are dropped (x = P b is the least-norm
- * least-squares solution of A x = b). work: m*n + k*k + k doubles, k = min(m, n). */
-void pmc_pinv(int m, int n, const double *A, double rtol, double *P, double *work);
+/* Pivoted Cholesky of the symmetric positive semi-definite n x n S, in place (the
+ * equivalent of a column-pivoted QR of A for S = A^T A): returns the numerical rank r,
+ * with pivots not above rtol * max S_ii dropped; perm: the pivot order. */
+int pmc_pchol_factor(int n, double *S, int *perm, double rtol);
+/* Solve S x = b on the first `rank` pivots (the other unknowns 0): b is overwritten by
+ * x; tmp: rank doubles. */
+void pmc_pchol_solve(int n, int rank, const double *L, const int *perm, double *b, double *tmp);
 
 #endif

@@ -2,8 +2,10 @@
  *
  * The same iteration as pm_pin.chain.solve: Gauss-Newton steps on the closure rows the
  * model lists as independent (plus every task row) over the free coordinates, exact when
- * square, least squares when tall, least norm when wide; a rank-revealing SVD step where
- * that system is singular; a step that does not reduce |[c; e]| is retried with a fresh
+ * square, least squares when tall, least norm when wide; a rank-revealing step where
+ * that system is singular (a pivoted Cholesky of its Gram matrix: the R of a column-
+ * pivoted QR, cheaper than the SVD chain/solve.py uses there, and as exact on the
+ * rows that matter, since each step is checked on the evaluated residual); a step that does not reduce |[c; e]| is retried with a fresh
  * Jacobian, then with Levenberg-Marquardt damping (x10 per failure, /10 per success); a
  * step is at most PMC_MAX_STEP long; convergence is |[c; e]| <= tol on every row. The
  * factors of one Jacobian are reused while each step shrinks |[c; e]|^2 by
@@ -18,7 +20,6 @@
 #include <string.h>
 
 #define PMC_MAX_STEP 0.3
-#define PMC_RANK_RTOL 1e-9
 #define PMC_CHORD 1e-2
 #define PMC_STEP_TOL 1e-6 /* tolerance of the intermediate continuation steps */
 /* pivots of the LU (relative to the largest entry) below which a system is taken as
@@ -26,15 +27,20 @@
  * whose pivots go as the squared singular values) */
 #define PMC_LU_RTOL 1e-13
 #define PMC_GRAM_RTOL 1e-15
+/* pivots of the pivoted Cholesky of a Gram matrix dropped below this fraction of its
+ * largest diagonal (singular values below ~3e-8 of the largest: the numerical rank) */
+#define PMC_PCHOL_RTOL 1e-15
 
-enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_PINV };
+/* step operators: LU of A, of A^T A or of A A^T; where those are singular, pivoted
+ * Choleskys of both A^T A and A A^T (OP_LS: x = A^+ b, see op_step) */
+enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_LS };
 
 typedef struct ws {
     const pmc_model *m;
-    double *oMi, *Jw, *D, *c, *ctry, *G, *A, *F, *b, *x, *pw, *q, *qtry, *q0, *qs, *v, *dq;
+    double *oMi, *Jw, *D, *c, *ctry, *G, *A, *F, *F2, *b, *x, *pw, *q, *qtry, *q0, *qs, *v, *dq;
     double *qa0, *qav;
-    int *piv, *freev, *sel;
-    int nfree, nsel, ntask, op;
+    int *piv, *piv2, *freev, *sel;
+    int nfree, nsel, ntask, op, rank, rank2;
     const pmc_task *task;
 } ws;
 
@@ -50,6 +56,7 @@ static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
     w->G = work + L.G;
     w->A = work + L.A;
     w->F = work + L.F;
+    w->F2 = work + L.F2;
     w->b = work + L.b;
     w->x = work + L.x;
     w->pw = work + L.pw;
@@ -62,6 +69,7 @@ static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
     w->qa0 = work + L.qa0;
     w->qav = work + L.qav;
     w->piv = iwork + L.piv;
+    w->piv2 = iwork + L.piv2;
     w->freev = iwork + L.freev;
     w->sel = iwork + L.sel;
     w->task = NULL;
@@ -82,11 +90,13 @@ static int all_finite(const double *a, int n)
     return 1;
 }
 
-/* c (closure rows, then task rows) at q, and G when asked; returns |c|^2 */
-static double eval(ws *w, const double *q, double *c, int with_G)
+/* c (closure rows, then task rows) at q, and G when asked; returns |c|^2. fwd = 0: the
+ * placements oMi in the workspace are those of q already (the last eval was at q). */
+static double eval_fwd(ws *w, const double *q, double *c, int with_G, int fwd)
 {
     const pmc_model *m = w->m;
-    pmc_forward(m, q, w->oMi);
+    if (fwd)
+        pmc_forward(m, q, w->oMi);
     if (with_G)
         pmc_joint_jacobians(m, q, w->oMi, w->Jw);
     pmc_closure_rows(m, w->oMi, w->Jw, c, with_G ? w->G : NULL, w->D);
@@ -97,6 +107,11 @@ static double eval(ws *w, const double *q, double *c, int with_G)
     for (int i = 0; i < m->nrows + w->ntask; ++i)
         n2 += c[i] * c[i];
     return n2;
+}
+
+static double eval(ws *w, const double *q, double *c, int with_G)
+{
+    return eval_fwd(w, q, c, with_G, 1);
 }
 
 /* A = G[sel][:, free] (nsel x nfree) */
@@ -110,8 +125,8 @@ static void gather(ws *w)
     }
 }
 
-/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) */
-static void gram(ws *w, int tall, double lam)
+/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) (into out, default F) */
+static void gram_into(ws *w, int tall, double lam, double *F)
 {
     int m = w->nsel, n = w->nfree, k = tall ? n : m;
     const double *A = w->A;
@@ -126,9 +141,11 @@ static void gram(ws *w, int tall, double lam)
                     s += A[i * n + r] * A[j * n + r];
             if (i == j)
                 s += lam;
-            w->F[i * k + j] = w->F[j * k + i] = s;
+            F[i * k + j] = F[j * k + i] = s;
         }
 }
+
+static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
 
 /* Factor the step operator of A; returns the sign of det A when square (else 0). */
 static int factor(ws *w)
@@ -136,16 +153,20 @@ static int factor(ws *w)
     int m = w->nsel, n = w->nfree, sign = 0;
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-        w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL) ? OP_PINV : OP_SQUARE;
+        w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL) ? OP_LS : OP_SQUARE;
     } else {
         gram(w, m > n, 0.0);
         int s;
         w->op = pmc_lu_factor(m > n ? n : m, w->F, w->piv, &s, PMC_GRAM_RTOL)
-                    ? OP_PINV
+                    ? OP_LS
                     : (m > n ? OP_TALL : OP_WIDE);
     }
-    if (w->op == OP_PINV) /* the pseudo-inverse, n x m, in F (F holds max(m, n)^2) */
-        pmc_pinv(m, n, w->A, PMC_RANK_RTOL, w->F, w->pw);
+    if (w->op == OP_LS) { /* singular: rank-revealing factors of both Gram matrices */
+        gram_into(w, 1, 0.0, w->F);
+        gram_into(w, 0, 0.0, w->F2);
+        w->rank = pmc_pchol_factor(n, w->F, w->piv, PMC_PCHOL_RTOL);
+        w->rank2 = pmc_pchol_factor(m, w->F2, w->piv2, PMC_PCHOL_RTOL);
+    }
     return sign;
 }
 
@@ -178,12 +199,29 @@ static int op_step(ws *w, const double *c, double *dq)
             w->x[j] = s;
         }
         break;
-    default:
+    default: /* OP_LS. A basic least-squares solution x_b (A^T A x_b = A^T b on the
+              * pivots of A^T A), then the least-norm solution of A x = A x_b:
+              * x = A^T y, A A^T y = A x_b on the pivots of A A^T. That is A^+ b, the
+              * rank-revealing step of chain/solve.py. */
         for (int j = 0; j < n; ++j) {
-            double t = 0.0;
+            double s = 0.0;
             for (int i = 0; i < m; ++i)
-                t += w->F[j * m + i] * w->b[i];
-            w->x[j] = t;
+                s += w->A[i * n + j] * w->b[i];
+            w->x[j] = s;
+        }
+        pmc_pchol_solve(n, w->rank, w->F, w->piv, w->x, w->pw);
+        for (int i = 0; i < m; ++i) {
+            double s = 0.0;
+            for (int j = 0; j < n; ++j)
+                s += w->A[i * n + j] * w->x[j];
+            w->b[i] = s;
+        }
+        pmc_pchol_solve(m, w->rank2, w->F2, w->piv2, w->b, w->pw);
+        for (int j = 0; j < n; ++j) {
+            double s = 0.0;
+            for (int i = 0; i < m; ++i)
+                s += w->A[i * n + j] * w->b[i];
+            w->x[j] = s;
         }
         break;
     }
@@ -228,30 +266,39 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
 
 /* Working mode at q: sign of det A (square systems), 0 otherwise. It leaves the step
  * operator of the system at q factored (A, F, piv, op): the next Newton may start with it. */
-static int mode_at(ws *w, const double *q)
+static int mode_at(ws *w, const double *q, int fwd)
 {
-    eval(w, q, w->ctry, 1);
+    eval_fwd(w, q, w->ctry, 1, fwd);
     gather(w);
     return factor(w);
 }
 
 /* Newton on the free coordinates of q (in place). Returns 1 when |c| <= tol.
  * given: 0, or the operator factored by mode_at is ready: 1 made at another point (a
- * chord operator), 2 made at q itself. */
-static int newton(ws *w, double *q, double tol, int max_iter, int given, int *iters,
-                  double *res)
+ * chord operator), 2 made at q itself. have_c: w->c already holds c(q) (it0 steps were
+ * taken to reach q). On return the workspace's placements are those of q. */
+static int newton(ws *w, double *q, double tol, int max_iter, int given, int have_c, int it0,
+                  int *iters, double *res)
 {
     const pmc_model *m = w->m;
     int nv = m->nv, n = w->nfree, have_op = given > 0, fresh = given == 2, g_here = fresh, it;
-    double tol2 = tol * tol, lam = 0.0, n2 = eval(w, q, w->c, !have_op);
+    double tol2 = tol * tol, lam = 0.0, n2 = 0.0;
+    if (have_c)
+        for (int i = 0; i < m->nrows + w->ntask; ++i)
+            n2 += w->c[i] * w->c[i];
+    else
+        n2 = eval(w, q, w->c, !have_op);
     if (!have_op) { /* the Jacobian came with c: the operator of q */
         gather(w);
         factor(w);
         have_op = fresh = g_here = 1;
     }
     double *dq = w->dq;
-    for (it = 0; it <= max_iter; ++it) {
+    int stale = 0; /* the placements are of a rejected trial, not of q */
+    for (it = it0; it <= max_iter; ++it) {
         if (n2 <= tol2) {
+            if (stale)
+                pmc_forward(m, q, w->oMi);
             *iters = it;
             *res = sqrt(n2);
             return 1;
@@ -261,8 +308,10 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int *it
         int ok;
         if (lam == 0.0) {
             if (!have_op) {
-                if (!g_here)
+                if (!g_here) {
                     eval(w, q, w->c, 1);
+                    stale = 0;
+                }
                 gather(w);
                 factor(w);
                 have_op = fresh = g_here = 1;
@@ -272,6 +321,7 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int *it
             if (!g_here) {
                 eval(w, q, w->c, 1);
                 g_here = 1;
+                stale = 0;
             }
             gather(w);
             have_op = 0; /* the damped step overwrites the factors */
@@ -296,6 +346,7 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int *it
             w->v[w->freev[j]] = dq[j];
         pmc_integrate(m, q, w->v, w->qtry);
         double n2t = eval(w, w->qtry, w->ctry, 0);
+        stale = !(n2t < n2);
         if (n2t < n2) {
             double ratio = n2t / n2;
             memcpy(q, w->qtry, (size_t)m->nq * sizeof(double));
@@ -381,14 +432,46 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
      * q, as in chain/solve.py, and nothing is checked) */
     int keep = opt->keep_mode && w->nsel == w->nfree;
     if (keep)
-        ref = mode_at(w, w->q0);
+        ref = mode_at(w, w->q0, 1);
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
     set_actuated(m, q, qa);
-    int status = PMC_NO_CONVERGENCE;
-    /* the first step with the operator of the guess (a chord step: it is kept if it
-     * contracts, else Newton takes the Jacobian where it is) */
-    if (newton(w, q, opt->tol, opt->max_iter, keep ? 1 : 0, &iters, &res)) {
-        int got = keep ? mode_at(w, q) : 0;
+    int status = PMC_NO_CONVERGENCE, have_c = 0, it0 = 0;
+    if (keep) {
+        /* The operator and c, G of the guess are known (mode_at): the first step is taken
+         * from the predicted c(q) = c(q0) + G_a(q0) (qa - qa(q0)) with the guess's operator
+         * (a chord step). It is kept if the evaluated |c| after it is below
+         * PMC_CHORD^(1/2) times the predicted one; else Newton starts from q as usual. */
+        double n2p = 0.0, tol2 = opt->tol * opt->tol;
+        get_actuated(m, w->q0, w->qa0);
+        for (int i = 0; i < m->nrows; ++i) {
+            double ci = w->ctry[i];
+            for (int a = 0; a < m->nactuated; ++a)
+                ci += w->G[(size_t)i * m->nv + m->idx_v[m->actuated_joint[a]]] *
+                      (qa[a] - w->qa0[a]);
+            w->c[i] = ci;
+            n2p += ci * ci;
+        }
+        if (n2p > tol2 && op_step(w, w->c, w->dq)) {
+            double s2 = 0.0;
+            for (int j = 0; j < w->nfree; ++j)
+                s2 += w->dq[j] * w->dq[j];
+            if (s2 <= PMC_MAX_STEP * PMC_MAX_STEP) {
+                memset(w->v, 0, (size_t)m->nv * sizeof(double));
+                for (int j = 0; j < w->nfree; ++j)
+                    w->v[w->freev[j]] = w->dq[j];
+                pmc_integrate(m, q, w->v, w->qtry);
+                double n2t = eval(w, w->qtry, w->ctry, 0);
+                if (n2t < PMC_CHORD * n2p) {
+                    memcpy(q, w->qtry, (size_t)nq * sizeof(double));
+                    memcpy(w->c, w->ctry, (size_t)m->nrows * sizeof(double));
+                    have_c = it0 = 1;
+                }
+            }
+        }
+    }
+    /* with the operator of the guess (a chord operator: kept while it contracts) */
+    if (newton(w, q, opt->tol, opt->max_iter, keep ? 1 : 0, have_c, it0, &iters, &res)) {
+        int got = keep ? mode_at(w, q, 0) : 0;
         if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
@@ -411,9 +494,9 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
                 w->qav[a] = w->qa0[a] + (qa[a] - w->qa0[a]) * ((double)k / ns);
             set_actuated(m, q, w->qav);
             double tk = k == ns ? opt->tol : PMC_STEP_TOL;
-            if (!newton(w, q, tk, opt->max_iter, 0, &iters, &res))
+            if (!newton(w, q, tk, opt->max_iter, 0, 0, 0, &iters, &res))
                 ok = 0;
-            else if (keep && mode_at(w, q) != ref)
+            else if (keep && mode_at(w, q, 0) != ref)
                 ok = 0;
         }
         if (ok) {
@@ -484,11 +567,13 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
     memcpy(w->q0, guess, (size_t)nq * sizeof(double));
     int keep = opt->keep_mode && w->nsel == w->nfree;
     if (keep)
-        ref = mode_at(w, w->q0);
+        ref = mode_at(w, w->q0, 1);
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
     int status = PMC_NO_CONVERGENCE;
-    if (newton(w, q, opt->tol, opt->max_iter, keep ? 2 : 0, &iters, &res)) {
-        int got = keep ? mode_at(w, q) : 0;
+    if (keep) /* c(q0) came with the mode */
+        memcpy(w->c, w->ctry, (size_t)(m->nrows + w->ntask) * sizeof(double));
+    if (newton(w, q, opt->tol, opt->max_iter, keep ? 2 : 0, keep, 0, &iters, &res)) {
+        int got = keep ? mode_at(w, q, 0) : 0;
         if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
@@ -525,11 +610,11 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
                                              oMf0[3 * i + 2] * E[6 + j];
             w->task = &tk;
             double tol_k = k == ns ? opt->tol : PMC_STEP_TOL;
-            int conv = newton(w, q, tol_k, opt->max_iter, 0, &iters, &res);
+            int conv = newton(w, q, tol_k, opt->max_iter, 0, 0, 0, &iters, &res);
             w->task = task; /* the mode is that of the final task's system */
             if (!conv)
                 ok = 0;
-            else if (keep && mode_at(w, q) != ref)
+            else if (keep && mode_at(w, q, 0) != ref)
                 ok = 0;
         }
         if (ok) {
