@@ -219,6 +219,10 @@ class CoreChain:
             "opt": vp(ctypes.addressof(self._opt)), "opt2": vp(ctypes.addressof(self._opt_other)),
             "rep": vp(ctypes.addressof(self._rep)), "task": vp(ctypes.addressof(self._task)),
         }  # fmt: skip
+        p = self._p
+        self._fk_args = (p["m"], p["qa"], p["q"], p["opt"], p["w"], p["iw"], p["out"], p["rep"])
+        self._ik_args = (p["m"], p["task"], p["q"], p["opt"], p["w"], p["iw"], p["out"], p["rep"])
+        self._task_key: tuple[str, int] | None = None  # the frame and kind the task holds
 
     # ----------------------------------------------------------- constructors
     @classmethod
@@ -378,6 +382,14 @@ class CoreChain:
                 raise InvalidArgument(name, f"must have shape {buf.shape}, got {value.shape}")
         np.copyto(buf, value)
 
+    def _load_guess(self, guess: ArrayLike | None) -> None:
+        """Copy the guess (default: home) into the solvers' input buffer."""
+        buf = self._q_in
+        if type(guess) is np.ndarray and guess.shape == buf.shape:
+            np.copyto(buf, guess)
+        else:
+            self._load(buf, self._guess(guess), "guess")
+
     def _guess(self, guess: ArrayLike | None) -> FloatArray:
         if guess is None:
             if self.q_home is None:
@@ -410,13 +422,20 @@ class CoreChain:
             InvalidArgument: ``qa`` or the guess of the wrong shape or not finite.
             ConvergenceError: no solution in the guess's assembly mode was found.
         """
-        p = self._p
-        self._load(self._qa_view, qa, "actuated values")
-        self._load(self._q_in, self._guess(guess), "guess")
-        status = self._fn["pmc_fk"](
-            p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
-            p["iw"], p["out"], p["rep"],
-        )  # fmt: skip
+        buf = self._qa_view
+        if type(qa) is np.ndarray and qa.shape == buf.shape:  # the hot path, inlined
+            np.copyto(buf, qa)
+        else:
+            self._load(buf, qa, "actuated values")
+        self._load_guess(guess)
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            status = self._fn["pmc_fk"](*self._fk_args)
+        else:
+            p = self._p
+            status = self._fn["pmc_fk"](
+                p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
+                p["iw"], p["out"], p["rep"],
+            )  # fmt: skip
         if status:
             self._raise("compiled closed-loop FK", self._rep, tol)
         return self._q_out.copy()
@@ -428,18 +447,23 @@ class CoreChain:
         position: ArrayLike | None,
         rotation: ArrayLike | None,
     ) -> None:
-        joint, placement = self._frame(frame)
         if position is None and rotation is None:
             raise InvalidArgument("position, rotation", "give a target position, rotation or both")
-        task.kind = _TASKS[(position is not None, rotation is not None)]
-        task.joint = joint
+        kind = _TASKS[(position is not None, rotation is not None)]
         if task is self._task:  # the hot path: numpy views of the struct
-            np.copyto(self._task_frame, placement)
+            key = (frame, kind) if type(frame) is str else None
+            if key is None or key != self._task_key:  # else the struct holds them already
+                joint, placement = self._frame(frame)
+                task.kind, task.joint = kind, joint
+                np.copyto(self._task_frame, placement)
+                self._task_key = key
             if position is not None:
                 self._load(self._task_pos, position, "position")
             if rotation is not None:
                 self._load(self._task_rot, rotation, "rotation")
             return
+        joint, placement = self._frame(frame)
+        task.kind, task.joint = kind, joint
         task.frame[:] = placement.tolist()
         if position is not None:
             p = np.asarray(position, dtype=float)
@@ -475,13 +499,16 @@ class CoreChain:
             InvalidArgument: a bad frame, target shape, or a target or guess not finite.
             ConvergenceError: out of reach, at a singularity, or only in another mode.
         """
-        p = self._p
         self._make_task(self._task, frame, position, rotation)
-        self._load(self._q_in, self._guess(guess), "guess")
-        status = self._fn["pmc_ik"](
-            p["m"], p["task"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
-            p["iw"], p["out"], p["rep"],
-        )  # fmt: skip
+        self._load_guess(guess)
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            status = self._fn["pmc_ik"](*self._ik_args)
+        else:
+            p = self._p
+            status = self._fn["pmc_ik"](
+                p["m"], p["task"], p["q"], self._options_ptr(tol, max_iter, keep_mode),
+                p["w"], p["iw"], p["out"], p["rep"],
+            )  # fmt: skip
         if status:
             name = frame if isinstance(frame, str) else f"on joint {frame[0]}"
             self._raise(f"compiled closed-loop IK of frame {name!r}", self._rep, tol)
