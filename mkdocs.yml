@@ -12,6 +12,7 @@ nav:
   - How we read the paper: paper.md
   - Kinematics and assembly modes: kinematics.md
   - Any closed chain (example robots): robots.md
+  - The compiled core: core.md
   - Workspace: workspace.md
   - Dynamics and the drive: dynamics.md
   - LinuxCNC: linuxcnc.md

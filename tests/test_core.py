@@ -404,3 +404,66 @@ def test_status_codes_become_the_engine_errors() -> None:
     assert exc.value.residual > exc.value.tolerance
     res = cc.fk_batch(np.array([[np.inf], cm.actuated(cm.q_home)]))
     assert res.status.tolist() == [3, 0]
+
+
+# ------------------------------------------------------------- plain C, no Python
+PLAIN_C_MAIN = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "pmc.h"
+/* a two-link arm about Z, then a prismatic joint along X: no Python anywhere */
+int main(int argc, char **argv)
+{
+    (void)argc;
+    int parent[4] = {-1, 0, 1, 2}, kind[4] = {0, PMC_JOINT_REVOLUTE, PMC_JOINT_REVOLUTE,
+                                             PMC_JOINT_PRISMATIC};
+    int idx_q[4] = {0, 0, 1, 2}, idx_v[4] = {0, 0, 1, 2}, act[1] = {1}, passive[2] = {0, 2};
+    double placement[48] = {0}, axis[24] = {0};
+    for (int j = 0; j < 4; ++j) {
+        placement[12 * j] = placement[12 * j + 4] = placement[12 * j + 8] = 1.0;
+        placement[12 * j + 9] = j > 1 ? 0.3 : 0.0; /* 0.3 m along x from the parent */
+    }
+    axis[6 * 1 + 2] = axis[6 * 2 + 2] = axis[6 * 3] = 1.0;
+    pmc_model m = {4, 3, 3, parent, kind, idx_q, idx_v, placement, axis,
+                   0, NULL, NULL, NULL, 0, 0, NULL, 1, act, 2, passive};
+    if (pmc_check(&m) != PMC_MODEL_OK)
+        return 2;
+    double q[3] = {atof(argv[1]), atof(argv[2]), atof(argv[3])}, oMi[48];
+    pmc_forward(&m, q, oMi);
+    printf("%.17g %.17g %.17g\n", oMi[45], oMi[46], oMi[47]);
+    return 0;
+}
+"""
+
+
+def test_the_kernels_build_and_run_as_plain_c(tmp_path: Path) -> None:
+    """C99 with -Wall -Wextra -Werror -pedantic, without Python: what a LinuxCNC component
+    links; the placement it prints is Pinocchio's for the same arm."""
+    import shutil
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    src = ROOT / "src" / "pm_pin" / "core"
+    kernels = sorted(src.glob("pmc_*.c"))
+    assert not any("Python.h" in p.read_text() for p in [*kernels, *src.glob("pmc*.h")])
+    (tmp_path / "main.c").write_text(PLAIN_C_MAIN)
+    exe = tmp_path / "arm"
+    subprocess.run(
+        [cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", f"-I{src}",
+         str(tmp_path / "main.c"), *map(str, kernels), "-lm", "-o", str(exe)],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    m = pin.Model()
+    j1 = m.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "a")
+    j2 = m.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.3, 0, 0])), "b")
+    m.addJoint(j2, pin.JointModelPX(), pin.SE3(np.eye(3), np.array([0.3, 0, 0])), "c")
+    d = m.createData()
+    for q in ([0.3, -1.1, 0.05], [2.0, 0.7, -0.2]):
+        out = subprocess.run(
+            [str(exe), *map(repr, q)], check=True, capture_output=True, text=True
+        ).stdout
+        pin.forwardKinematics(m, d, np.array(q))
+        np.testing.assert_allclose(
+            np.array(out.split(), dtype=float), d.oMi[3].translation, rtol=0, atol=TIGHT
+        )

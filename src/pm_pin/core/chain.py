@@ -88,8 +88,8 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "pmc_work_ints": (ctypes.c_size_t, [_vp]),
     "pmc_forward": (None, [_vp, _vp, _vp]),
     "pmc_joint_jacobians": (None, [_vp, _vp, _vp, _vp]),
-    "pmc_frame_jacobian": (None, [_vp, _vp, _vp, _int, _vp, _int, _vp, _vp]),
-    "pmc_residual": (None, [_vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_frame_jacobian": (None, [_vp, _vp, _vp, _int, _vp, _int, _vp]),
+    "pmc_residual": (None, [_vp, _vp, _vp, _vp, _vp]),
     "pmc_integrate": (None, [_vp, _vp, _vp, _vp]),
     "pmc_fk": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
@@ -314,7 +314,7 @@ class CoreChain:
         self._fn["pmc_joint_jacobians"](self._mp, _ptr(qv), _ptr(oMi), _ptr(Jw))
         self._fn["pmc_frame_jacobian"](
             self._mp, _ptr(oMi), _ptr(Jw), joint, _ptr(placement), _REFERENCES[reference],
-            self._iwp, _ptr(J),
+            _ptr(J),
         )  # fmt: skip
         return J
 
@@ -324,7 +324,7 @@ class CoreChain:
         p = self._p
         self._load(self._q_in, q, "q")
         c = np.empty(self.n_constraints)
-        self._fn["pmc_residual"](p["m"], p["q"], p["w"], p["iw"], _ptr(c), None)
+        self._fn["pmc_residual"](p["m"], p["q"], p["w"], _ptr(c), None)
         return c
 
     def residual_and_jacobian(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -332,7 +332,7 @@ class CoreChain:
         qv = self._q(q)
         c = np.empty(self.n_constraints)
         G = np.empty((self.n_constraints, self.nv))
-        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, self._iwp, _ptr(c), _ptr(G))
+        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, _ptr(c), _ptr(G))
         return c, G
 
     def jacobian(self, q: ArrayLike) -> FloatArray:

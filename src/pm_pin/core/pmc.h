@@ -135,14 +135,14 @@ PMC_API void pmc_joint_jacobians(const pmc_model *m, const double *q, const doub
 /* oMf of a frame at `frame` on `joint` (12 doubles). */
 PMC_API void pmc_frame_placement(const double *oMi, int joint, const double *frame,
                                  double *oMf);
-/* Frame Jacobian (6 x nv, row-major) in a reference (enum pmc_reference); iwork: njoints. */
+/* Frame Jacobian (6 x nv, row-major) in a reference (enum pmc_reference). */
 PMC_API void pmc_frame_jacobian(const pmc_model *m, const double *oMi, const double *Jw,
-                                int joint, const double *frame, int reference, int *iwork,
-                                double *J);
+                                int joint, const double *frame, int reference, double *J);
 
-/* Closure residual c (nrows) and its Jacobian G = dc/dq (nrows x nv, row-major; NULL: none). */
-PMC_API void pmc_residual(const pmc_model *m, const double *q, double *work, int *iwork,
-                          double *c, double *G);
+/* Closure residual c (nrows) and its Jacobian G = dc/dq (nrows x nv, row-major; NULL:
+ * none); work: pmc_work_doubles(m) doubles. */
+PMC_API void pmc_residual(const pmc_model *m, const double *q, double *work, double *c,
+                          double *G);
 /* q (+) v, Pinocchio's integrate (nq out). */
 PMC_API void pmc_integrate(const pmc_model *m, const double *q, const double *v, double *out);
 

@@ -476,9 +476,8 @@ static void add_support(const pmc_model *m, const double *Jw, int joint, double 
 }
 
 void pmc_frame_jacobian(const pmc_model *m, const double *oMi, const double *Jw, int joint,
-                        const double *frame, int reference, int *iwork, double *J)
+                        const double *frame, int reference, double *J)
 {
-    (void)iwork;
     int nv = m->nv;
     double oMf[12];
     pmc_frame_placement(oMi, joint, frame, oMf);
@@ -636,10 +635,8 @@ int pmc_task_rows(const pmc_model *m, const pmc_task *t, const double *oMi, cons
     return rows;
 }
 
-void pmc_residual(const pmc_model *m, const double *q, double *work, int *iwork, double *c,
-                  double *G)
+void pmc_residual(const pmc_model *m, const double *q, double *work, double *c, double *G)
 {
-    (void)iwork;
     double *oMi = work, *Jw = oMi + 12 * (size_t)m->njoints, *D = Jw + 6 * (size_t)m->nv;
     pmc_forward(m, q, oMi);
     if (G)
