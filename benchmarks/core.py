@@ -13,10 +13,13 @@ Per robot, meshes off, from the home configuration:
   along that FK path, each from the previous solution; IK cold: the pose at the cold FK
   target, from home.
 
-Ours: ``CoreChain.fk`` / ``ik`` (the guess is an argument) to |c| <= 1e-12; the largest
-|c| over every solution, evaluated by Pinocchio through ``ChainModel.residual``, is
-printed. For reference the Python engine (``ChainModel.fk`` / ``ik``, with its warm
-start) is timed on the same targets.
+Ours: ``CoreChain.fk`` / ``ik`` (the guess is an argument) to |c| <= 1e-12, one Python
+call per solve (row ``core``); the largest |c| over every solution, evaluated by
+Pinocchio through ``ChainModel.residual``, is printed. Row ``batch``: the same solves in
+``fk_batch`` / ``ik_batch`` calls of 10 solves (warm: ``path=True``), the time per solve,
+i.e. with the Python around each call amortised (nearer what a C caller, e.g. a LinuxCNC
+component, pays). For reference the Python engine (``ChainModel.fk`` / ``ik``,
+with its warm start) is timed on the same targets (row ``python``).
 
 placo (Rhoban, PyPI placo 0.10.2 with its own pin 3.8) runs in a benchmark-only venv,
 never a dependency of pm_pin::
@@ -235,6 +238,39 @@ class Problem:
         res = {k: max(float(np.linalg.norm(cm.residual(s))) for s in v) for k, v in sols.items()}
         return times, res
 
+    def round_batch(self, repeats: int, chunk: int = 10) -> dict[str, list[float]]:
+        """The same solves in compiled batches (``fk_batch`` / ``ik_batch``, the warm ones
+        with ``path=True``) of ``chunk`` solves: per chunk, the time per solve (a median over
+        chunks, like the single calls, is robust to the process being preempted)."""
+        cc, perf = self.core, time.perf_counter
+        P = np.array([T[:3, 3] for T in self.ik_path])
+        R = np.array([T[:3, :3] for T in self.ik_path])
+        out: dict[str, list[float]] = {k: [] for k in ("fk_warm", "ik_warm", "fk_cold", "ik_cold")}
+
+        def timed(key: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
+            t0 = perf()
+            res = fn(*args, **kwargs)
+            out[key].append((perf() - t0) / len(res.q))
+            if not res.ok.all():
+                raise RuntimeError(f"{self.name}: a batch {key} sample failed")
+            return res
+
+        q = self.q_path.q[0]
+        for k in range(0, len(self.fk_path), chunk):
+            q = timed("fk_warm", cc.fk_batch, self.fk_path[k : k + chunk], q, path=True).q[-1]
+        q = self.q_path.q[0]
+        for k in range(0, len(P), chunk):
+            Pk, Rk = P[k : k + chunk], R[k : k + chunk]
+            q = timed("ik_warm", cc.ik_batch, self.frame, Pk, Rk, q, path=True).q[-1]
+        n = max(1, min(chunk, repeats))
+        cold_qa = np.repeat(self.fk_cold[None], n, axis=0)
+        cold_p = np.repeat(self.ik_cold[None, :3, 3], n, axis=0)
+        cold_R = np.repeat(self.ik_cold[None, :3, :3], n, axis=0)
+        for _ in range(max(1, repeats // n)):
+            timed("fk_cold", cc.fk_batch, cold_qa, self.home)
+            timed("ik_cold", cc.ik_batch, self.frame, cold_p, cold_R, self.home)
+        return out
+
     def round_python(self, repeats: int) -> dict[str, list[float]]:
         cm, perf = self.cm, time.perf_counter
         times: dict[str, list[float]] = {
@@ -323,6 +359,7 @@ def main() -> None:
                 print(f"{name}: placo setup failed: {ans['error']}")
         ours = {k: [] for k in keys}
         pyth = {k: [] for k in keys}
+        batch = {k: [] for k in keys}
         theirs: dict[str, list[float]] = {k: [] for k in keys}
         res_ours = dict.fromkeys(keys, 0.0)
         res_placo, fails, steps = dict.fromkeys(keys, 0.0), dict.fromkeys(keys, 0), {}
@@ -344,10 +381,14 @@ def main() -> None:
                         fails[k] += got["failures"][k]
                         steps[k] = statistics.median(got["steps"][k])
             p = prob.round_python(args.repeats)
+            b = prob.round_batch(args.repeats)
             for k in keys:
                 pyth[k] += p[k]
+                batch[k] += b[k]
         print(f"{name:14s} {'core':8s}" + "".join(f"{_us(ours[k]):10.1f}" for k in keys)
               + f"{max(res_ours.values()):10.1e}")  # fmt: skip
+        print(f"{'':14s} {'batch':8s}" + "".join(f"{_us(batch[k]):10.1f}" for k in keys)
+              + "  (core, batches of 10 solves: per solve)")  # fmt: skip
         print(f"{'':14s} {'python':8s}" + "".join(f"{_us(pyth[k]):10.1f}" for k in keys))
         if placo_ok:
             print(

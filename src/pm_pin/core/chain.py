@@ -81,6 +81,18 @@ class _Report(ctypes.Structure):
     ]  # fmt: skip
 
 
+#: The same structs as numpy records, for batches (one array per call, no ctypes types made).
+_TASK_DTYPE = np.dtype(
+    [("kind", np.int32), ("joint", np.int32), ("frame", np.float64, 12),
+     ("position", np.float64, 3), ("rotation", np.float64, 9)],
+    align=True,
+)  # fmt: skip
+_REPORT_DTYPE = np.dtype(
+    [("status", np.int32), ("iterations", np.int32), ("residual", np.float64),
+     ("mode", np.int32)],
+    align=True,
+)  # fmt: skip
+
 _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "pmc_sizeof_model": (ctypes.c_size_t, []),
     "pmc_check": (_int, [_vp]),
@@ -183,6 +195,10 @@ class CoreChain:
             self.n_actuated, _ptr(a.actuated_joint),
             len(a.passive_v), _ptr(a.passive_v),
         )  # fmt: skip
+        if _TASK_DTYPE.itemsize != ctypes.sizeof(_Task) or _REPORT_DTYPE.itemsize != ctypes.sizeof(
+            _Report
+        ):
+            raise RuntimeError("the batch record layouts differ from the C structs'")
         if self._fn["pmc_sizeof_model"]() != ctypes.sizeof(_Model):
             raise RuntimeError("the compiled core's pmc_model layout differs from the bindings'")
         self._mp = ctypes.addressof(self._m)
@@ -525,12 +541,9 @@ class CoreChain:
         return g, self.nq
 
     @staticmethod
-    def _batch_result(q: FloatArray, reps: ctypes.Array[_Report]) -> BatchResult:
-        raw = np.frombuffer(reps, dtype=np.dtype(
-            [("status", np.int32), ("iterations", np.int32), ("residual", np.float64),
-             ("mode", np.int32)], align=True))  # fmt: skip
+    def _batch_result(q: FloatArray, reps: NDArray[Any]) -> BatchResult:
         return BatchResult(
-            q, raw["status"].copy(), raw["iterations"].copy(), raw["residual"].copy()
+            q, reps["status"].copy(), reps["iterations"].copy(), reps["residual"].copy()
         )
 
     def fk_batch(
@@ -556,15 +569,14 @@ class CoreChain:
             )
         n = len(QA)
         g, stride = self._batch_guesses(guess, n)
-        q = np.empty((n, self.nq))
-        reps = (_Report * max(n, 1))()
+        q = np.empty((max(n, 1), self.nq))
+        reps = np.zeros(max(n, 1), _REPORT_DTYPE)
         opt = self._options(tol, max_iter, keep_mode)
         self._fn["pmc_fk_batch"](
             self._mp, n, _ptr(QA), _ptr(g), stride, int(path), ctypes.addressof(opt),
-            self._wp, self._iwp,
-            _ptr(q), ctypes.addressof(reps),
+            self._wp, self._iwp, _ptr(q), _ptr(reps),
         )  # fmt: skip
-        return self._batch_result(q, reps)
+        return self._batch_result(q[:n], reps[:n])
 
     def ik_batch(
         self,
@@ -585,21 +597,24 @@ class CoreChain:
         if len(sizes) != 1:
             raise InvalidArgument("positions, rotations", "give N positions and/or N rotations")
         n = sizes.pop()
-        tasks = (_Task * max(n, 1))()
-        for k in range(n):
-            self._make_task(
-                tasks[k], frame, None if P is None else P[k], None if R is None else R[k]
-            )
+        joint, placement = self._frame(frame)
+        tasks = np.zeros(max(n, 1), _TASK_DTYPE)
+        tasks["kind"] = _TASKS[(P is not None, R is not None)]
+        tasks["joint"] = joint
+        tasks["frame"] = placement
+        if P is not None:
+            tasks["position"][:n] = P
+        if R is not None:
+            tasks["rotation"][:n] = R.reshape(-1, 9)
         g, stride = self._batch_guesses(guess, n)
-        q = np.empty((n, self.nq))
-        reps = (_Report * max(n, 1))()
+        q = np.empty((max(n, 1), self.nq))
+        reps = np.zeros(max(n, 1), _REPORT_DTYPE)
         opt = self._options(tol, max_iter, keep_mode)
         self._fn["pmc_ik_batch"](
-            self._mp, n, ctypes.addressof(tasks), _ptr(g), stride, int(path),
-            ctypes.addressof(opt), self._wp, self._iwp,
-            _ptr(q), ctypes.addressof(reps),
+            self._mp, n, _ptr(tasks), _ptr(g), stride, int(path), ctypes.addressof(opt),
+            self._wp, self._iwp, _ptr(q), _ptr(reps),
         )  # fmt: skip
-        return self._batch_result(q, reps)
+        return self._batch_result(q[:n], reps[:n])
 
 
 def _se3_row(M: Any) -> FloatArray:
