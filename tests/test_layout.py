@@ -30,6 +30,7 @@ LAYERS = {
     "rotations": 0,
     "validate": 1,
     "trajectory": 2,
+    "core": 2,
     "chain": 3,
     "psus": 4,
     "drive": 4,
