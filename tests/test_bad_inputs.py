@@ -256,16 +256,31 @@ NUMBERS: list[Case] = [
 # ------------------------------------------------------------------ 3. the wrong assembly mode
 MODES: list[Case] = [
     (
-        "fk-other-mode",
+        "fk-guess-off-rail",
         lambda: MECH.fk(MECH.ik(R_FAR), guess=G_FAR),
         AssemblyModeChange,
-        "det K + at the guess",
+        "guess would sit at",
     ),
     (
         "fk-batch-other-mode",
         lambda: MECH.fk(np.stack([MECH.ik(R_FAR)] * 2), np.stack([G_FAR] * 2)),
         AssemblyModeChange,
         "pose (0,)",
+    ),
+    (
+        # a guess at kappa_II = 190 (torsion -13.4 deg at zero tilt): the track from its
+        # own travels starts too near the type II singularity to name a mode, though
+        # plain Newton from it reaches home
+        "fk-guess-near-type2",
+        lambda: MECH.fk(S_HOME, rotation_z(np.radians(-13.4))),
+        AssemblyModeChange,
+        "at 0 % of the way from the guess's own travels",
+    ),
+    (
+        "fk-guess-unreachable",
+        lambda: MECH.fk(S_HOME, guess=rotation_xyz(math.pi, 0.0, 0.0)),
+        AssemblyModeChange,
+        "no slider travels of its own",
     ),
     (
         "fk-trajectory-crossing",
@@ -318,7 +333,9 @@ ASSEMBLY: list[Case] = [
     ("model-fk-length", lambda: _cm().fk([0.1, 0.1]), InvalidArgument, "shape"),
     (
         "fk-far-guess",
-        lambda: MECH.fk(MECH.ik(R1), guess=rotation_xyz(math.pi, 0, 0), max_iter=1),
+        lambda: MECH.fk(
+            MECH.ik(R1), guess=rotation_xyz(math.pi, 0, 0), max_iter=1, keep_mode=False
+        ),
         ConvergenceError,
         "mm",
     ),

@@ -422,11 +422,17 @@ def test_fk_errors(mech: pm_pin.Mechanism) -> None:
     batch = np.stack([mech.ik(np.eye(3)), s, mech.ik(np.eye(3))])
     with pytest.raises(NotAssemblable, match=r"pose \(1,\)"):
         mech.fk(batch)
-    # travels that assemble, a guess in no mode's basin: ConvergenceError, last iterate in mm
+    # travels that assemble, a guess in no mode's basin: plain Newton (keep_mode=False)
+    # says ConvergenceError, with the last iterate in mm; the guess, upside down, has no
+    # travels of its own, so it names no mode to keep (keep_mode=True refuses it)
     s_ok = mech.ik(rotation_xyz(0.1, 0.05, 0.0))
+    upside_down = rotation_xyz(np.pi, 0.0, 0.0)
     with pytest.raises(ConvergenceError) as cinfo:
-        mech.fk(s_ok, guess=rotation_xyz(np.pi, 0.0, 0.0), max_iter=1)
+        mech.fk(s_ok, guess=upside_down, max_iter=1, keep_mode=False)
     assert "mm" in str(cinfo.value) and cinfo.value.iterations == 1
+    with pytest.raises(pm_pin.AssemblyModeChange, match="no slider travels of its own") as minfo:
+        mech.fk(s_ok, guess=upside_down)
+    assert minfo.value.reason == "guess_unreachable" and "of the guess" in str(minfo.value)
     with pytest.raises(ValueError, match="NaN"):
         mech.fk([math.nan, 0.1, 0.1])
 
@@ -749,8 +755,14 @@ def test_the_servo_loops_predicted_step_changes_no_pose(rng: np.random.Generator
         G = exp_so3(rng.normal(size=3) * 0.01) @ R
         turn = tuple(float(v) for v in rng.normal(size=3) * 0.6)
         kin._last_pose = (G.tolist(), None, turn, None)  # as if G were the last pose returned
+        try:
+            plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
+        except pm_pin.AssemblyModeChange as exc:  # (G's own kappa_II can pass 100)
+            with pytest.raises(pm_pin.AssemblyModeChange) as info:
+                mech.fk(s, G)
+            assert info.value.reason == exc.reason
+            continue
         got = mech.fk(s, G)
-        plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
         assert float(angle_between(got, plain)) < 1e-12
         assert float(angle_between(got, R)) < 1e-12
         n += 1

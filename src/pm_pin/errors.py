@@ -148,9 +148,11 @@ class AssemblyModeChange(PmPinError):
             samples: the motion passes through a type II singularity), ``"near_type2"``
             (a sample's condition number kappa_II exceeds the threshold: near a type II
             singularity the travels cannot tell the modes apart, and a motion through it
-            folds back in the forward kinematics) or ``"other_mode"`` (Newton converged
+            folds back in the forward kinematics), ``"other_mode"`` (Newton converged
             to a pose of another assembly mode than the guess's: another sign of det K or
-            another IK branch).
+            another IK branch; or, followed from the guess, a leg's IK branch would change
+            on the way) or ``"guess_unreachable"`` (the guess has no slider travels of its
+            own, so it names no assembly mode to keep).
     """
 
     def __init__(
@@ -165,6 +167,7 @@ class AssemblyModeChange(PmPinError):
         self.jump_rad = jump_rad
         self.max_step_rad = max_step_rad
         self.reason = reason
+        self.detail = detail
         where = "" if sample is None else f"sample {sample}: "
         if reason == "jump":
             text = (
@@ -178,10 +181,16 @@ class AssemblyModeChange(PmPinError):
                 "cannot tell the assembly mode from the slider travels"
             )
         elif reason == "type2_crossing":
-            before = "the guess" if sample == 0 else "the previous sample"
+            before = "the guess" if not sample else "the previous sample"
             text = (
                 f"the sign of det K changes from {before}: the motion passes through a type II "
                 "singularity, where the forward kinematics is not unique"
+            )
+        elif reason == "guess_unreachable":
+            text = (
+                "the guess is not a configuration of the machine (no slider travels of its "
+                "own), so it names no assembly mode to keep: pass a reachable guess, or use "
+                "fk_all for every mode"
             )
         else:
             text = "the forward kinematics converged to another assembly mode than the guess's"

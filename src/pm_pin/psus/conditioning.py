@@ -59,6 +59,45 @@ def cond_from_gram(
     return out
 
 
+def sigma_extremes(rows: tuple[tuple[float, float, float], ...], det: float) -> tuple[float, float]:
+    """Largest and smallest singular values of the 3x3 matrix of ``rows`` (determinant
+    ``det``), plain floats: sigma_1 from the Gram matrix's largest eigenvalue, sigma_3 =
+    |det| / (sigma_1 sigma_2) (0 where det = 0). Same formula as :func:`cond3`."""
+    lam1, lam2 = _gram_top(rows)
+    s1 = math.sqrt(lam1)
+    s12 = s1 * math.sqrt(lam2)
+    return s1, (abs(det) / s12 if s12 > 0.0 else 0.0)
+
+
+def _gram_top(rows: tuple[tuple[float, float, float], ...]) -> tuple[float, float]:
+    """The two largest eigenvalues of G = A A^T for A of ``rows``."""
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = rows
+    g00, g11, g22 = (
+        a0 * a0 + a1 * a1 + a2 * a2,
+        b0 * b0 + b1 * b1 + b2 * b2,
+        c0 * c0 + c1 * c1 + c2 * c2,
+    )
+    g01, g02, g12 = (
+        a0 * b0 + a1 * b1 + a2 * b2,
+        a0 * c0 + a1 * c1 + a2 * c2,
+        b0 * c0 + b1 * c1 + b2 * c2,
+    )
+    m = (g00 + g11 + g22) / 3.0
+    b00, b11, b22 = g00 - m, g11 - m, g22 - m
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (g01 * g01 + g02 * g02 + g12 * g12)
+    p = math.sqrt(p2 / 6.0)
+    detb = (
+        b00 * (b11 * b22 - g12 * g12)
+        - g01 * (g01 * b22 - g12 * g02)
+        + g02 * (g01 * g12 - b11 * g02)
+    )
+    ratio = max(-1.0, min(1.0, detb / (2.0 * max(p * p * p, 1e-300))))
+    phi = math.acos(ratio) / 3.0
+    lam1 = m + 2.0 * p * math.cos(phi)
+    lam3 = m + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    return lam1, max(3.0 * m - lam1 - lam3, 0.0)
+
+
 def cond3(rows: tuple[tuple[float, float, float], ...], det: float) -> float:
     """2-norm condition number of the 3x3 matrix of ``rows`` with determinant ``det``.
 
