@@ -817,3 +817,65 @@ def test_the_start_mode_comes_from_the_last_solution_only_where_certified() -> N
     assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, flipped).start[0] == -det_p
     weak = ([v - 1e-3 for v in sl], -1e-6 * det_p, f2_p, tuple(v - 1e-3 for v in here))
     assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, weak).start[0] == plain.start[0]
+
+
+# ------------------------------------------- FK from a guess: continuation, checked
+def _continuation_cases(n: int, seed: int):  # type: ignore[no-untyped-def]
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import continuation_reference as ref
+
+    mech = pm_pin.Mechanism()
+    R, s, G = ref.random_cases(mech, n, seed)
+    return mech, ref, R, s, G
+
+
+def test_fk_from_a_guess_is_the_continuation_from_its_own_travels() -> None:
+    """2000 guesses 0.1..20 deg off random reachable poses: every pose fk returns is the
+    end of the independent reference track (a dense fixed-step homotopy, Newton on the
+    travels) from the guess's own travels, and only where that track is clear (the guess
+    reachable, kappa_II <= 100, det K's sign and the branches kept all along); at most
+    2 % of the clear tracks refused. benchmarks/fk_continuation.py runs 10^5."""
+    mech, ref, _R, s, G = _continuation_cases(2000, 7)
+    tr = ref.track(mech, G, s, steps=160)
+    wrong = unclear_returned = refused_clear = 0
+    for k in range(len(s)):
+        try:
+            Rk = mech.fk(s[k], G[k])
+        except (pm_pin.AssemblyModeChange, ConvergenceError, NotAssemblable):
+            refused_clear += bool(tr.clear[k])
+            continue
+        if not tr.clear[k]:
+            unclear_returned += 1
+        elif float(angle_between(Rk, tr.R[k])) > 1e-8:
+            wrong += 1
+    assert (wrong, unclear_returned) == (0, 0)
+    assert refused_clear <= 0.02 * int(tr.clear.sum())
+    assert int(tr.clear.sum()) > 1500  # the test is about clear tracks mostly
+
+
+#: (seed, index) of random_cases(mech, 500, seed) where plain Newton from the guess
+#: (the FK before continuation) returned a pose whose det K has the other sign than the
+#: guess's own configuration: found by a seeded search over seeds 0..5
+_FLIPPED_BY_PLAIN_NEWTON = [(0, 287), (1, 402), (2, 14), (5, 233)]
+
+
+@pytest.mark.parametrize(("seed", "k"), _FLIPPED_BY_PLAIN_NEWTON)
+def test_fk_never_returns_the_other_side_of_det_k_from_the_guess(seed: int, k: int) -> None:
+    mech, ref, _R, s, G = _continuation_cases(500, seed)
+    s0, _b, reachable = ref.guess_travels(mech, G[k : k + 1], s[k : k + 1])
+    assert reachable[0]
+    own = int(mech.singularity_report(G[k], s0[0]).det_sign)
+    # plain Newton (no mode kept) does land on the other side from this guess
+    other = mech.fk(s[k], G[k], keep_mode=False, max_condition=None)
+    assert int(mech.singularity_report(other, s[k]).det_sign) == -own
+    tr = ref.track(mech, G[k : k + 1], s[k : k + 1])
+    try:
+        Rk = mech.fk(s[k], G[k])
+    except pm_pin.AssemblyModeChange:
+        assert not tr.clear[0]  # refused: the track meets the singularity
+        return
+    assert int(mech.singularity_report(Rk, s[k]).det_sign) == own
+    assert tr.clear[0] and float(angle_between(Rk, tr.R[0])) < 1e-8
