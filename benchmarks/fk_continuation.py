@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import _bench  # noqa: F401  (first: it pins BLAS to one thread before numpy loads)
+
 import pm_pin
 from pm_pin.rotations import angle_between
 from pm_pin.trajectory import paper_motion
