@@ -612,8 +612,8 @@ def test_newton_steps_longer_than_a_radian_are_cut_to_one() -> None:
     assert np.linalg.norm(d) > 1.0
     R1 = expm(_skew(d / np.linalg.norm(d))) @ G
     f1, _ = f_and_K(R1)
-    with pytest.raises(ConvergenceError) as info:
-        mech.fk(s, guess=G, max_iter=1)
+    with pytest.raises(ConvergenceError) as info:  # plain Newton (this guess is off a rail)
+        mech.fk(s, guess=G, max_iter=1, keep_mode=False)
     assert info.value.residual == pytest.approx(np.max(np.abs(f1)) * 1e3, rel=1e-9)
 
 

@@ -2310,10 +2310,30 @@ class ClosedFormKinematics:
         max_condition = _max_condition(max_condition)
         prev = np.eye(3) if guess is None else _as_rotations(guess, name="guess")
         out = np.empty((len(v), 3, 3))
-        # the guess's side of the singularity, with the first sample's travels
+        # the guess's side of the singularity: that of its own configuration, from which
+        # the first sample is the continuation (as fk); a guess with no travels of its own
+        # is judged with the first sample's travels
         sign_prev = 0 if guess is None or not len(v) else self._det_sign(prev, v[0])
+        first: _NewtonResult | None = None
+        if len(v):
+            sl0, Gl = v[0].tolist(), prev.tolist()
+            try:
+                c0 = self._own_config(sl0, Gl)
+            except AssemblyModeChange:
+                c0 = None
+            if c0 is not None:
+                sign_prev = 1 if c0.det > 0.0 else -1 if c0.det < 0.0 else 0
+                try:
+                    first = self._track(sl0, c0, FK_TOL, 30, max_condition)
+                except AssemblyModeChange as exc:
+                    raise AssemblyModeChange(
+                        0, math.nan, max_step_rad, exc.reason, exc.detail
+                    ) from None
         for n, sn in enumerate(v):
-            res = self._fk_scalar(sn.tolist(), prev.tolist(), FK_TOL, 30)
+            if n == 0 and first is not None:
+                res = first
+            else:
+                res = self._fk_scalar(sn.tolist(), prev.tolist(), FK_TOL, 30)
             Rn = None if res.R is None else np.array(res.R)
             step = math.inf if Rn is None else float(angle_between(prev, Rn))
             if Rn is not None and step <= max_step_rad and res.end is not None:
