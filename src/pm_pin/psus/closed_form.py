@@ -1142,20 +1142,20 @@ class ClosedFormKinematics:
         pose this runs in plain Python floats (no numpy overhead); for a batch
         ``(..., 3)`` it is vectorised.
 
-        **Contract.** With ``keep_mode`` (the default) the pose returned is in
-        the assembly mode of the guess: the same sign of det K and the same IK
-        branch per leg as the guess has with these travels. Newton can
-        converge to another mode (when the guess is far, or near a type II
-        singularity); that is refused with :class:`AssemblyModeChange`
-        (``reason="other_mode"``), never returned silently. A servo loop that
-        passes its previous pose therefore never jumps modes unflagged.
-        ``keep_mode=False`` returns whatever mode Newton reaches.
-
-        Near a type II singularity two modes are close together and a guess a
-        fraction of a degree off can lie on the other one's side: a pose with
-        kappa_II = cond(K) above ``max_condition`` is refused too
-        (``AssemblyModeChange``, ``reason="near_type2"``); ``max_condition=None``
-        turns this off (the paper's motions stay below 6).
+        **Contract.** With ``keep_mode`` (the default) the pose returned is the one
+        reached by continuation from the guess: from the guess with its own travels
+        (per leg the IK root on the side of ``s``) along the straight travel path to
+        ``s``, det K's sign and every leg's IK branch kept all along (each step
+        certified, :meth:`_certified`). Where the path meets kappa_II = cond(K) above
+        ``max_condition`` (near a type II singularity two modes are close together
+        and a guess a fraction of a degree off can lie on the other one's side), it
+        is refused (:class:`AssemblyModeChange`, ``reason="near_type2"``; without a
+        limit ``"type2_crossing"``), as are a guess with no travels of its own
+        (``"guess_unreachable"``) and a leg meeting a type I singularity on the way
+        (``"other_mode"``). Where the bound proves plain Newton from the guess lands
+        on the path's end (a servo loop's guess), that one solve is the answer.
+        ``keep_mode=False`` returns whatever pose plain Newton reaches (with the
+        kappa_II check at it); ``max_condition=None`` turns the check off.
 
         Args:
             s: Slider travels [m], ``(3,)`` or ``(..., 3)``.
@@ -1173,7 +1173,8 @@ class ClosedFormKinematics:
             ConvergenceError: Newton did not meet ``tol`` from this guess
                 although assembly modes exist (the residual is the last
                 iterate's, in mm).
-            AssemblyModeChange: with ``keep_mode``, Newton reached another mode.
+            AssemblyModeChange: with ``keep_mode``, the continuation from the guess
+                is refused (see the contract).
         """
         last = self._last_pose
         fast = _servo_inputs(s, guess, check, last)  # plain floats, for one pose

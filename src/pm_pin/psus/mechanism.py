@@ -147,12 +147,14 @@ class Mechanism:
         check: bool = True,
         max_condition: float | None = DEFAULT_FK_MAX_CONDITION,
     ) -> FloatArray:
-        """One orientation for travels ``s`` [m], by Newton from ``guess`` (default I).
+        """One orientation for travels ``s`` [m], by continuation from ``guess`` (default I).
 
         ``tol`` is the largest rod-length error accepted [m]; ``max_iter`` the
-        iteration cap. With ``keep_mode`` a solution in another assembly mode
-        than the guess's raises :class:`~pm_pin.errors.AssemblyModeChange`, and so
-        does a pose with kappa_II > ``max_condition`` (None: no limit). See
+        iteration cap of each Newton solve. With ``keep_mode`` the pose is the end of
+        the straight travel path from the guess's own travels, followed in its
+        assembly mode; a path that meets kappa_II > ``max_condition`` (None: no
+        limit), or a guess with no travels of its own, raises
+        :class:`~pm_pin.errors.AssemblyModeChange`. See
         :meth:`pm_pin.psus.closed_form.ClosedFormKinematics.fk`.
         """
         return self.kinematics.fk(s, guess, tol, max_iter, keep_mode, check, max_condition)
