@@ -376,7 +376,7 @@
     <child link="slider1"/>
     <origin xyz="0 0 0.10646251608423771" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.066444009924" velocity="0.08"/>
+    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.0664440099242" velocity="0.08"/>
   </joint>
   <link name="slider1">
     <inertial>
@@ -441,7 +441,7 @@
     <child link="slider2"/>
     <origin xyz="0 0 0.10646251608423771" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.066444009924" velocity="0.08"/>
+    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.0664440099242" velocity="0.08"/>
   </joint>
   <link name="slider2">
     <inertial>
@@ -506,7 +506,7 @@
     <child link="slider3"/>
     <origin xyz="0 0 0.10646251608423771" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.066444009924" velocity="0.08"/>
+    <limit lower="-0.10646251608423771" upper="0.10594573733151083" effort="214.0664440099242" velocity="0.08"/>
   </joint>
   <link name="slider3">
     <inertial>

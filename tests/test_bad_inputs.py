@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -413,7 +414,16 @@ PARAM_FILES: list[tuple[str, bytes, str]] = [
 # ------------------------------------------------------------------ 6. descriptions
 YAML_OK = (COMMITTED / "pm_pin.yaml").read_text()
 URDF_OK = (COMMITTED / "pm_pin.urdf").read_text()
-_SLIDER1_LIMIT = '<limit lower="-0.106462516084" upper="0.105945737332"'
+#: The committed description's slider 1 limits and first slider travel at zero, as written.
+_SLIDER1_LOWER, _SLIDER1_UPPER = re.search(
+    r'<joint name="slider1_joint".*?<limit lower="([^"]+)" upper="([^"]+)"',
+    (COMMITTED / "pm_pin.urdf").read_text(encoding="utf-8"),
+    re.S,
+).groups()
+_SLIDER1_LIMIT = f'<limit lower="{_SLIDER1_LOWER}" upper="{_SLIDER1_UPPER}"'
+_TRAVEL0 = re.search(
+    r"travel_at_zero: \[([^,]+),", (COMMITTED / "pm_pin.yaml").read_text(encoding="utf-8")
+).group(1)
 
 
 def _paper_files(old: str, new: str, in_urdf: bool = False) -> Callable[[], Any]:
@@ -501,7 +511,9 @@ DESCRIPTIONS: list[Case] = [
     ),
     (
         "psus-limit-swapped",
-        _paper_files(_SLIDER1_LIMIT, '<limit lower="0.105945737332" upper="-0.106462516084"', True),
+        _paper_files(
+            _SLIDER1_LIMIT, f'<limit lower="{_SLIDER1_UPPER}" upper="{_SLIDER1_LOWER}"', True
+        ),
         DescriptionError,
         "bad_psus.urdf (URDF): joint 'slider1_joint' <limit>: lower 0.105946 m > upper -0.106463",
     ),
@@ -531,7 +543,7 @@ DESCRIPTIONS: list[Case] = [
     ),
     (
         "psus-travel-bool",
-        _paper_files("travel_at_zero: [0.106462516084", "travel_at_zero: [true"),
+        _paper_files(f"travel_at_zero: [{_TRAVEL0}", "travel_at_zero: [true"),
         DescriptionError,
         "bad_psus.yaml: pm_pin.travel_at_zero[0]: must be a number [m], got True",
     ),

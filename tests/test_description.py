@@ -305,7 +305,7 @@ def test_export_urdf_writes_the_chosen_drives_limits(tmp_path: Path) -> None:
         text=True,
         check=True,
     )
-    assert "slider limits" in run.stdout
+    assert "slider limits" in run.stderr  # a status line
     limit = ET.parse(out / URDF_NAME).getroot().find("joint[@name='slider1_joint']/limit")
     drive = Drive(screw=SCREWS["tr8x2"])
     assert float(limit.get("velocity")) == pytest.approx(joint_limits(drive).max_velocity)

@@ -326,7 +326,7 @@ _MATERIALS = {
 #: and the force at standstill [N] (``standstill_force()``). A test keeps them equal;
 #: ``pm-pin export urdf`` writes those of the drive its flags choose.
 SLIDER_VELOCITY_M_S = 0.08
-SLIDER_EFFORT_N = 214.066444009924
+SLIDER_EFFORT_N = 214.0664440099242
 _REVOLUTE_EFFORT = 0.0  # passive joints
 _REVOLUTE_VELOCITY = 10.0  # [rad/s]
 
