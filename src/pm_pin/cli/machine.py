@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pm_pin.cli._common import Parser, UsageError, finite, output_file
+from pm_pin.cli._common import Parser, UsageError, finite, output_file, status, wrote
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
@@ -199,7 +199,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     if args.sweep:
         times, Q = actuator_sweep(m.cm, math.radians(args.amplitude_deg), args.amplitude_mm * 1e-3)
     write_html(path, m.cm, Q, times, title=f"pm_pin machine: {m.name}")
-    print(f"wrote {path} (self-contained; open it in any browser)")
+    wrote("machine view", path, "self-contained; open it in any browser")
     return 0
 
 
@@ -209,7 +209,7 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     m = _load(args)
     path = output_file(args.file, "FILE")
     out = write_chain_mjcf(path, m.cm, extra_sites=(m.tool_frame,))
-    _say_written(path, out.notes)
+    _say_written("machine export mjcf", path, out.notes)
     return 0
 
 
@@ -222,14 +222,14 @@ def _cmd_chain_export_mjcf(args: argparse.Namespace) -> int:
     )
     path = output_file(args.file, "FILE")
     out = write_chain_mjcf(path, cm)
-    _say_written(path, out.notes)
+    _say_written("chain export mjcf", path, out.notes)
     return 0
 
 
-def _say_written(path: str, notes: tuple[str, ...]) -> None:
-    print(f"wrote {path} (MJCF: bodies, exact inertias, closures as equalities, gear-1 motors)")
+def _say_written(command: str, path: str, notes: tuple[str, ...]) -> None:
+    wrote(command, path, "MJCF: bodies, exact inertias, closures as equalities, gear-1 motors")
     for note in notes:
-        print(f"note: {note}")
+        status(command, f"note: {note}")
 
 
 def register_chain_export(csub: argparse._SubParsersAction[Parser]) -> None:
