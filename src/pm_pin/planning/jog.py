@@ -142,7 +142,7 @@ def jog(
     R_start: ArrayLike,
     R_goal: ArrayLike,
     limits: JogLimits | None = None,
-    samples: int = 201,
+    samples: int = 2001,
 ) -> Jog:
     """A jerk-limited slider move from pose ``R_start`` to ``R_goal``, at rest at both.
 
@@ -152,7 +152,8 @@ def jog(
         mech: The mechanism.
         R_start, R_goal: The two orientations, (3, 3) each.
         limits: Per-slider limits (default :func:`jog_limits` of the default drive).
-        samples: Samples of the result, evenly spaced in time.
+        samples: Samples of the result, evenly spaced in time (2001: dense enough that the
+            platform rates estimated from them for sizing are within 0.1 %).
     """
     import time
 
