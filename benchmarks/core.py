@@ -287,11 +287,9 @@ class Problem:
             q = cm.ik(self.frame, T[:3, 3], T[:3, :3], q)
             times["ik_warm"].append(perf() - t0)
         for _ in range(repeats):
-            cm.clear_warm_start()
             t0 = perf()
             cm.fk(self.fk_cold, self.home)
             times["fk_cold"].append(perf() - t0)
-            cm.clear_warm_start()
             t0 = perf()
             cm.ik(self.frame, self.ik_cold[:3, 3], self.ik_cold[:3, :3], self.home)
             times["ik_cold"].append(perf() - t0)

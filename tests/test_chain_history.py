@@ -5,7 +5,8 @@ of FK and IK calls, with various targets and guesses, is answered once each by a
 freshly loaded for that call alone; then the same calls are replayed on one model in
 shuffled orders, and every answer must equal the fresh one bit for bit (a refusal too:
 the same error, the same message). A warm start across calls is a servo's, which the
-caller owns (ChainModel.servo); the model keeps none.
+caller owns (ChainModel.servo); the model keeps none. On both backends: the compiled core
+and the Python engine (``backend=``), each against itself.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import pinocchio as pin
 import pytest
 
 from pm_pin.chain import ChainModel
+from pm_pin.core import available
 from pm_pin.errors import PmPinError
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -54,11 +56,20 @@ QA6 = np.array([-0.0727619, 0.1806504])
 Call = Callable[[ChainModel], Any]
 
 
-def fresh(name: str) -> ChainModel:
+#: The backends under test (the core where it is built).
+BACKENDS = [
+    "python",
+    pytest.param(
+        "core", marks=pytest.mark.skipif(not available(), reason="the compiled core is not built")
+    ),
+]
+
+
+def fresh(name: str, backend: str = "auto") -> ChainModel:
     """A model loaded now, on which nothing has run."""
     urdf, yml = ROBOTS[name]
     yaml_path = DATA / yml if yml else (DATA / urdf).parent / "robot.yaml"
-    return ChainModel.from_files(DATA / urdf, yaml_path, meshes=False)
+    return ChainModel.from_files(DATA / urdf, yaml_path, meshes=False, backend=backend)
 
 
 def answer(cm: ChainModel, call: Call) -> tuple[str, Any]:
@@ -130,12 +141,14 @@ def calls(name: str) -> list[Call]:
     return out
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", list(ROBOTS))
-def test_answers_do_not_depend_on_what_ran_before(name: str) -> None:
+def test_answers_do_not_depend_on_what_ran_before(name: str, backend: str) -> None:
     todo = calls(name)
-    expected = [answer(fresh(name), call) for call in todo]
+    expected = [answer(fresh(name, backend), call) for call in todo]
     assert any(kind == "q" for kind, _ in expected), f"{name}: every call was refused"
-    cm = fresh(name)
+    cm = fresh(name, backend)
+    assert cm.backend == backend
     rng = np.random.default_rng(7)
     for order in (range(len(todo)), rng.permutation(len(todo)), rng.permutation(len(todo))):
         for k in order:
@@ -143,10 +156,11 @@ def test_answers_do_not_depend_on_what_ran_before(name: str) -> None:
             assert same(got, expected[k]), f"{name}: call {k} after others: {got} != {expected[k]}"
 
 
-def test_robot_delta_keeps_the_mode_of_its_guess_whatever_ran_before() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_robot_delta_keeps_the_mode_of_its_guess_whatever_ran_before(backend: str) -> None:
     """The sequence of issue 22: FK at QA0 and QA5 first, then FK at QA6, all from home."""
-    alone = fresh("robot_delta").fk(QA6)
-    cm = fresh("robot_delta")
+    alone = fresh("robot_delta", backend).fk(QA6)
+    cm = fresh("robot_delta", backend)
     cm.fk(QA0, cm.q_home)
     cm.fk(QA5, cm.q_home)
     after = cm.fk(QA6, cm.q_home)
@@ -162,14 +176,15 @@ def test_robot_delta_keeps_the_mode_of_its_guess_whatever_ran_before() -> None:
     assert np.max(np.abs(q - alone)) < 1e-9
 
 
-def test_a_servo_owns_its_warm_start_and_agrees_with_the_model() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_servo_owns_its_warm_start_and_agrees_with_the_model(backend: str) -> None:
     """A servo's answers follow the model's (each from the last solution) to the solver
     tolerance; the model's own answers are unchanged by the servo's calls."""
-    cm = fresh("own/stewart")
+    cm = fresh("own/stewart", backend)
     path = cm.actuated(cm.q_home) + np.linspace(0.0, 0.02, 30)[:, None] * np.array(
         [1.0, -1.0, 0.5, 0.2, -0.3, 0.8]
     )
-    reference = fresh("own/stewart").fk(path[-1])
+    reference = fresh("own/stewart", backend).fk(path[-1])
     servo = cm.servo()
     q_model = np.array(cm.q_home)
     for qa in path:
@@ -182,10 +197,11 @@ def test_a_servo_owns_its_warm_start_and_agrees_with_the_model() -> None:
     assert servo.q.tobytes() == cm.q_home.tobytes() and servo.warm.operator is None
 
 
-def test_the_tracked_fk_refuses_a_path_through_a_singularity() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_tracked_fk_refuses_a_path_through_a_singularity(backend: str) -> None:
     """The five-bar (idle DOF: no assembly sign) driven far past its reach from home: the
     straight actuated path meets a singularity, and FK says so instead of jumping."""
-    cm = fresh("5bar_linkage")
+    cm = fresh("5bar_linkage", backend)
     assert cm.assembly_sign(cm.q_home) == 0
     far = cm.actuated(cm.q_home) + np.array([1.5, -1.5])
     with pytest.raises(PmPinError) as info:

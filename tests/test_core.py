@@ -64,8 +64,9 @@ LWA, LOCAL, WORLD = (
 
 @cache
 def chain(name: str) -> ChainModel:
+    """The chain on the Python engine: the reference the core is compared with."""
     urdf, yml = ROBOTS[name]
-    return ChainModel.from_files(ROOT / urdf, ROOT / yml, meshes=False)
+    return ChainModel.from_files(ROOT / urdf, ROOT / yml, meshes=False, backend="python")
 
 
 @cache
@@ -240,7 +241,7 @@ def test_a_missing_build_warns_once_in_one_line() -> None:
     ).stdout.strip()
     ok, count, message = out.split(" ", 2)
     assert ok == "False" and count == "1", out
-    assert "\n" not in message and "numpy/Pinocchio path" in message
+    assert "\n" not in message and "chain FK/IK run in Python, about 10x slower" in message
 
 
 # ------------------------------------------------------------------------ solvers
@@ -258,7 +259,6 @@ def _ik_frame(cm: ChainModel) -> str:
 
 
 def _python_fk(cm: ChainModel, qa: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
-    cm.clear_warm_start()  # the engine's solution from this guess alone
     try:
         return cm.fk(qa, guess)
     except ConvergenceError:
@@ -301,11 +301,9 @@ def test_ik_reaches_the_pose_closes_the_loops_and_equals_the_python_engine(name:
     assert np.linalg.norm(pin.log6(M.actInv(got)).vector) <= TIGHT
     square = len(cm.independent_rows) + 6 == cm.nv  # one solution near the guess
     if square:
-        cm.clear_warm_start()
         np.testing.assert_allclose(q, cm.ik(frame, M.translation, M.rotation, cm.q_home), atol=1e-9)
     # position only: refused (another working mode, or none at the guess) where the
     # Python engine refuses it, else the same solution where it is unique
-    cm.clear_warm_start()
     try:
         ref = cm.ik(frame, position=M.translation, guess=cm.q_home)
     except ConvergenceError:

@@ -18,6 +18,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pm_pin.chain.solve import DEFAULT_TOL, ChainSolvers, WarmStart, _operator
+from pm_pin.core.chain import BAD_INPUT, MODE_CHANGE, OK
 from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.validate import finite_array, rotations
 
@@ -100,6 +101,65 @@ class ChainIK(ChainSolvers):
             raise InvalidArgument("position, rotation", "give a target position, rotation or both")
         return PoseTask(self.model, self.data, fid, p_t, R_t)
 
+    def _ik_core(
+        self,
+        frame: str,
+        position: ArrayLike | None,
+        rotation: ArrayLike | None,
+        guess: ArrayLike | None,
+        tol: float,
+        max_iter: int,
+        keep_mode: bool,
+        check: bool,
+    ) -> FloatArray | None:
+        """:meth:`ik` on the compiled core: q, a refusal worded as the Python engine's, or
+        None where the Python engine must answer (an input the core's checks refuse: the
+        engine's checks word the error, or solve it)."""
+        core = self._core
+        if type(frame) is not str or frame not in core.frames:
+            self._frame_id(frame)  # refused here (every frame name is in core.frames)
+        p = position
+        if p is not None and not (
+            type(p) is np.ndarray and p.dtype == np.float64 and p.shape == (3,)
+        ):
+            p = finite_array(p, "position", (3,)) if check else np.asarray(p, dtype=float)
+            if p.shape != (3,):
+                return None
+        R = rotation
+        if R is not None and not (
+            type(R) is np.ndarray and R.dtype == np.float64 and R.shape == (3, 3)
+        ):
+            R = rotations(R, "rotation") if check else np.asarray(R, dtype=float)
+            if R.shape != (3, 3):
+                return None
+        if p is None and R is None:
+            raise InvalidArgument("position, rotation", "give a target position, rotation or both")
+        if guess is None:
+            q0 = self.q_home
+        elif type(guess) is np.ndarray and guess.dtype == np.float64 and guess.shape == (self.nq,):
+            q0 = guess
+        else:
+            q0 = self.check_configuration(guess, "guess")
+        try:
+            status = core.solve_ik(frame, p, R, q0, tol, max_iter, keep_mode, check)
+        except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
+            return None
+        if status == OK:
+            return np.asarray(core.q_out.copy())
+        if status == BAD_INPUT:
+            return None
+        rep = core.report
+        what = f"closed-loop IK of frame {frame!r}"
+        if status == MODE_CHANGE:
+            raise ConvergenceError(
+                f"{what}: Newton from the guess changed the working mode "
+                f"{rep.mode_guess} -> {rep.mode} (|c| in m or rad)",
+                0,
+                rep.residual,
+                tol,
+            )
+        raise ConvergenceError(f"{what} (|c| in m or rad)", rep.iterations, rep.residual, tol)
+
     def ik(
         self,
         frame: str,
@@ -133,6 +193,10 @@ class ChainIK(ChainSolvers):
             ConvergenceError: the target is out of reach, at a singularity,
                 or only reachable in another working mode.
         """
+        if self._core is not None:
+            q = self._ik_core(frame, position, rotation, guess, tol, max_iter, keep_mode, check)
+            if q is not None:
+                return q
         goal = self.pose_task(frame, position, rotation, check)
         q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
         what = f"closed-loop IK of frame {frame!r}"

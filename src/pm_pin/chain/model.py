@@ -77,6 +77,7 @@ from pm_pin.chain.servo import ChainServo
 from pm_pin.chain.solve import DEFAULT_TOL, MAX_STEP, RANK_RTOL
 from pm_pin.chain.spec import ClosureSpec, parse_closure_yaml
 from pm_pin.chain.tree import check_depth_first, check_urdf_tree, frame_id
+from pm_pin.core.export import CoreArrays, se3_row
 from pm_pin.errors import (
     DescriptionError,
     InvalidArgument,
@@ -88,7 +89,18 @@ from pm_pin.validate import all_finite, finite_array
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-__all__ = ["DEFAULT_TOL", "HOME_TOL", "MAX_STEP", "RANK_RTOL", "ChainModel", "independent_rows"]
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_TOL",
+    "HOME_TOL",
+    "MAX_STEP",
+    "RANK_RTOL",
+    "ChainModel",
+    "independent_rows",
+]
+
+#: The backends of :class:`ChainModel` (its ``backend`` argument).
+BACKENDS = ("auto", "core", "python")
 
 
 _ONE_DOF = ("JointModelR", "JointModelP")  # revolute (any axis) and prismatic joints, nq = nv = 1
@@ -150,6 +162,11 @@ class ChainModel(ChainIK):
         replace_joints: Apply the YAML's ``joint_name``/``joint_type``
             replacements (default); ``False`` keeps the URDF's joints (the
             names are still checked).
+        backend: Where FK and IK run (:data:`BACKENDS`): ``"auto"`` (default) the
+            compiled core (:mod:`pm_pin.core`) where it is built and runs this chain,
+            else Python; ``"core"`` the core or an :class:`~pm_pin.errors.InvalidArgument`
+            saying why it cannot; ``"python"`` the Python engine
+            (:mod:`pm_pin.chain.solve`). :attr:`backend` says which runs.
     """
 
     def __init__(
@@ -161,6 +178,7 @@ class ChainModel(ChainIK):
         meshes: bool = True,
         base_dir: str | os.PathLike[str] | None = None,
         replace_joints: bool = True,
+        backend: str = "auto",
     ) -> None:
         self.urdf = urdf
         self.spec = spec
@@ -202,6 +220,7 @@ class ChainModel(ChainIK):
         self.upper = np.array(model.upperPositionLimit)
         self._load_home(w_yaml)
         self._load_rows()
+        self._load_backend(backend)
 
     # ------------------------------------------------------------------ loading
     @staticmethod
@@ -348,6 +367,55 @@ class ChainModel(ChainIK):
         elif len(rows) == rank:
             self._solver_rows = rows
         # else: the greedy set disagrees with the SVD rank; keep rank-revealing steps everywhere
+
+    def _load_backend(self, backend: str) -> None:
+        """The compiled core of this chain (``self._core``), as ``backend`` asks."""
+        if backend not in BACKENDS:
+            raise InvalidArgument("backend", f"must be one of {list(BACKENDS)}, got {backend!r}")
+        self._core = None
+        self._backend_reason = "backend='python' was asked for"
+        if backend == "python":
+            return
+        why = self._core_refusal()
+        if why and backend == "core":
+            raise InvalidArgument("backend", f"'core' cannot run this chain: {why}")
+        self._backend_reason = why
+
+    def _core_refusal(self) -> str:
+        """Why the compiled core cannot run this chain ("" when it runs it: ``self._core`` set)."""
+        from pm_pin import core
+
+        if not core.available():
+            return f"the compiled core is not built ({core.reason()})"
+        if self._solver_rows is not None and len(self._solver_rows) == 0:
+            return (
+                "its independent closure rows disagree with the SVD rank, so the Python "
+                "engine's rank-revealing steps run"
+            )
+        from pm_pin.core.chain import CoreChain
+
+        model = self.model
+        frames = {}
+        for f in model.frames:
+            if f.name not in frames:
+                fr = model.frames[frame_id(model, f.name)]  # the frame _frame_id picks
+                frames[f.name] = (int(fr.parentJoint), se3_row(fr.placement))
+        try:
+            self._core = CoreChain(CoreArrays.from_chain(self), frames, self.q_home)
+        except core.UnsupportedModel as exc:
+            return str(exc)
+        return ""
+
+    @property
+    def backend(self) -> str:
+        """``"core"`` where FK and IK run in the compiled core, else ``"python"``
+        (:attr:`backend_reason` says why)."""
+        return "python" if self._core is None else "core"
+
+    @property
+    def backend_reason(self) -> str:
+        """Why the Python engine runs ("" on the core)."""
+        return "" if self._core is not None else self._backend_reason
 
     @property
     def closure_frames(self) -> list[tuple[int, int]]:

@@ -57,6 +57,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from pm_pin.core.chain import BAD_INPUT, OK, TRACK_SINGULAR, TRACK_WHY
 from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.validate import finite_array
 
@@ -194,6 +195,9 @@ class ChainSolvers:
     q_home: FloatArray
     _solver_rows: IntArray | None
     last_iterate: FloatArray
+    #: The compiled core that runs FK and IK (a :class:`~pm_pin.core.chain.CoreChain`),
+    #: or None: the Python engine here runs them (the model's ``backend``).
+    _core: Any = None
 
     def _res(self, q: FloatArray) -> FloatArray:  # pragma: no cover - the model's
         raise NotImplementedError
@@ -735,8 +739,20 @@ class ChainSolvers:
         tol: float,
     ) -> None:
         """Raise the ConvergenceError of :meth:`_track` at q, fraction t of the path."""
+        raise self._track_error(q, t, start, target, why, tol)
+
+    def _track_error(
+        self,
+        q: FloatArray,
+        t: float,
+        start: FloatArray,
+        target: FloatArray,
+        why: str,
+        tol: float,
+    ) -> TrackingError:
+        """The refusal of a tracked FK path at q, fraction t of it (either backend's)."""
         at = start + (target - start) * t
-        raise TrackingError(
+        return TrackingError(
             f"closed-loop FK: the straight actuated path from the guess's values "
             f"{np.round(start, 9).tolist()} to the target {np.round(target, 9).tolist()} meets "
             f"a singularity at {t:.3g} of the way (actuated {np.round(at, 9).tolist()}): "
@@ -781,11 +797,31 @@ class ChainSolvers:
                 (near a singularity, or beyond the reach of the chain), or the
                 tracked path meets a singularity.
         """
+        if self._core is not None:  # the compiled core checks finiteness (BAD_INPUT)
+            na = len(self.idx_actuated)
+            ok_qa = type(qa) is np.ndarray and qa.dtype == np.float64 and qa.shape == (na,)
+            target = qa if ok_qa else self._fk_target(qa)
+            if guess is None:
+                q0 = self.q_home
+            elif (
+                type(guess) is np.ndarray
+                and guess.dtype == np.float64
+                and guess.shape == (self.nq,)
+            ):
+                q0 = guess
+            else:
+                q0 = self.check_configuration(guess, "guess")
+            return self._fk_checked(target, q0, tol, max_iter, keep_mode, warm)
+        target = self._fk_target(qa)
+        q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
+        return self._fk_checked(target, q0, tol, max_iter, keep_mode, warm)
+
+    def _fk_target(self, qa: ArrayLike) -> FloatArray:
+        """The actuated values of :meth:`fk`, checked (InvalidArgument)."""
         target = finite_array(qa, "actuated values", (len(self.idx_actuated),))
         if target.ndim != 1:
             raise InvalidArgument("actuated values", f"must have one dimension, got {target.shape}")
-        q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
-        return self._fk_checked(target, q0, tol, max_iter, keep_mode, warm)
+        return target
 
     def _fk_checked(
         self,
@@ -797,7 +833,48 @@ class ChainSolvers:
         warm: WarmStart | None = None,
     ) -> FloatArray:
         """:meth:`fk` of inputs already checked: ``target`` (n_actuated,) finite, ``q0`` (nq,)
-        finite (neither is written to)."""
+        finite (neither is written to). On the compiled core (``warm`` unused: its warm
+        start is the guess), else in Python (:meth:`_fk_python`)."""
+        core = self._core
+        if core is not None:
+            try:
+                status = core.solve_fk(target, q0, tol, max_iter, keep_mode)
+            except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
+                status = BAD_INPUT
+            if status == OK:
+                return core.q_out.copy()
+            if status != BAD_INPUT:
+                raise self._core_fk_error(status, target, q0, tol)
+            finite_array(target, "actuated values")  # what was not finite: refused here
+            self.check_configuration(q0, "guess")
+        return self._fk_python(target, q0, tol, max_iter, keep_mode, warm)
+
+    def _core_fk_error(
+        self, status: int, target: FloatArray, q0: FloatArray, tol: float
+    ) -> ConvergenceError:
+        """The refusal of a failed compiled FK, worded as :meth:`_fk_python` words it."""
+        rep = self._core.report
+        if status == TRACK_SINGULAR:
+            q = self._core.q_out.copy()
+            why = TRACK_WHY.get(rep.track_why, "?")
+            return self._track_error(q, rep.track_t, self.actuated(q0), target, why, tol)
+        return ConvergenceError(
+            f"closed-loop FK (|c| in m or rad; at the guess {self._passive_conditioning(q0)})",
+            rep.iterations,
+            rep.residual,
+            tol,
+        )
+
+    def _fk_python(
+        self,
+        target: FloatArray,
+        q0: FloatArray,
+        tol: float,
+        max_iter: int,
+        keep_mode: bool,
+        warm: WarmStart | None = None,
+    ) -> FloatArray:
+        """:meth:`_fk_checked` in Python: the reference engine, and the fallback."""
         if warm is None:
             warm = WarmStart()
         rows = self._solver_rows

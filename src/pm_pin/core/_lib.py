@@ -12,13 +12,13 @@ import importlib
 import warnings
 
 #: The ABI version of the C sources these bindings were written for (pmc_abi_version()).
-ABI_VERSION = 1
+ABI_VERSION = 2
 
 _state: dict[str, object] = {}
 
 
 class CoreUnavailableWarning(RuntimeWarning):
-    """The compiled core is not built: the numpy/Pinocchio path runs instead (slower)."""
+    """The compiled core is not built: chain FK/IK run in Python instead (about 10x slower)."""
 
 
 def _load() -> tuple[ctypes.CDLL | None, str]:
@@ -56,8 +56,8 @@ def warn_unavailable() -> None:
         return
     _state["warned"] = True
     warnings.warn(
-        f"pm_pin: compiled kinematics unavailable ({reason()}; reinstall with a C compiler "
-        "to build it): chain FK/IK run on the slower numpy/Pinocchio path",
+        f"pm_pin: the compiled kinematics core is not built ({reason()}); chain FK/IK run "
+        "in Python, about 10x slower (reinstall pm_pin with a C compiler to build it)",
         CoreUnavailableWarning,
         stacklevel=3,
     )

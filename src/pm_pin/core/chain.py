@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from pm_pin.core._lib import library, reason
 from pm_pin.core.export import CoreArrays
 from pm_pin.errors import ConvergenceError, InvalidArgument
+from pm_pin.validate import ROTATION_TOL
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int32]
@@ -28,14 +29,17 @@ IntArray = NDArray[np.int32]
 #: Default tolerance on |[c; e]| ([m], with [rad] for orientation rows), as chain/solve.py.
 DEFAULT_TOL = 1e-12
 #: Status codes of the C solvers (enum pmc_status).
-OK, NO_CONVERGENCE, MODE_CHANGE, BAD_INPUT, BAD_MODEL = 0, 1, 2, 3, 4
+OK, NO_CONVERGENCE, MODE_CHANGE, BAD_INPUT, BAD_MODEL, TRACK_SINGULAR = 0, 1, 2, 3, 4, 5
 STATUS_NAMES = {
     OK: "ok",
     NO_CONVERGENCE: "no convergence",
     MODE_CHANGE: "working mode change",
-    BAD_INPUT: "input not finite",
+    BAD_INPUT: "input not finite, or a target rotation that is not one",
     BAD_MODEL: "model refused",
+    TRACK_SINGULAR: "the tracked actuated path meets a singularity",
 }
+#: Why a tracked path was refused (enum pmc_track_why), as chain/solve.py words it.
+TRACK_WHY = {1: "the passive block loses rank", 2: "the steps shrink to nothing"}
 _REFERENCES = {"world": 0, "local": 1, "local_world_aligned": 2}
 _TASKS = {(True, False): 1, (False, True): 2, (True, True): 3}
 _MODEL_ERRORS = {
@@ -72,12 +76,13 @@ class _Task(ctypes.Structure):
 
 
 class _Options(ctypes.Structure):
-    _fields_ = [("tol", _dbl), ("max_iter", _int), ("keep_mode", _int)]
+    _fields_ = [("tol", _dbl), ("max_iter", _int), ("keep_mode", _int), ("rotation_tol", _dbl)]
 
 
 class _Report(ctypes.Structure):
     _fields_ = [
         ("status", _int), ("iterations", _int), ("residual", _dbl), ("mode", _int),
+        ("mode_guess", _int), ("track_why", _int), ("track_t", _dbl),
     ]  # fmt: skip
 
 
@@ -89,7 +94,8 @@ _TASK_DTYPE = np.dtype(
 )  # fmt: skip
 _REPORT_DTYPE = np.dtype(
     [("status", np.int32), ("iterations", np.int32), ("residual", np.float64),
-     ("mode", np.int32)],
+     ("mode", np.int32), ("mode_guess", np.int32), ("track_why", np.int32),
+     ("track_t", np.float64)],
     align=True,
 )  # fmt: skip
 
@@ -103,6 +109,7 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "pmc_frame_jacobian": (None, [_vp, _vp, _vp, _int, _vp, _int, _vp]),
     "pmc_residual": (None, [_vp, _vp, _vp, _vp, _vp]),
     "pmc_integrate": (None, [_vp, _vp, _vp, _vp]),
+    "pmc_difference": (None, [_vp, _vp, _vp, _vp]),
     "pmc_fk": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
     "pmc_fk_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
@@ -138,7 +145,8 @@ class BatchResult(NamedTuple):
     Attributes:
         q: (N, nq) solutions (where ``status`` is not 0: the last iterate).
         status: (N,) 0 converged, 1 no convergence, 2 only in another working mode,
-            3 input not finite.
+            3 input not finite (or a target rotation that is not one), 5 (FK of a chain
+            without an assembly sign) the tracked actuated path meets a singularity.
         iterations: (N,) Newton steps of the last solve of each sample.
         residual: (N,) |[c; e]| at ``q`` [m] / [rad].
     """
@@ -213,8 +221,8 @@ class CoreChain:
         # the actuated joints' q indices, and which take (cos, sin)
         self._act_q = a.idx_q[a.actuated_joint].astype(np.intp)
         self._act_unb = a.kind[a.actuated_joint] == 2
-        self._opt = _Options(DEFAULT_TOL, 50, 1)
-        self._opt_other = _Options(DEFAULT_TOL, 50, 1)  # non-default settings, set per call
+        self._opt = _Options(DEFAULT_TOL, 50, 1, ROTATION_TOL)
+        self._opt_other = _Options(DEFAULT_TOL, 50, 1, ROTATION_TOL)  # other settings, per call
         self._rep = _Report()
         self._task = _Task()
         # Hot-path buffers with fixed addresses (numpy's .ctypes costs microseconds per use):
@@ -365,6 +373,13 @@ class CoreChain:
         self._fn["pmc_integrate"](self._mp, _ptr(qv), _ptr(vv), _ptr(out))
         return out
 
+    def difference(self, q0: ArrayLike, q1: ArrayLike) -> FloatArray:
+        """q1 (-) q0, (nv,): Pinocchio's ``difference`` (the v with q0 (+) v = q1)."""
+        a, b = self._q(q0, "q0"), self._q(q1, "q1")
+        out = np.empty(self.nv)
+        self._fn["pmc_difference"](self._mp, _ptr(a), _ptr(b), _ptr(out))
+        return out
+
     def actuated(self, q: ArrayLike) -> FloatArray:
         """Actuated joint values [m] or [rad] (``name_mot`` order)."""
         qv = np.asarray(q, dtype=float)
@@ -375,8 +390,10 @@ class CoreChain:
         return out
 
     # ------------------------------------------------------------------ solvers
-    def _options(self, tol: float, max_iter: int, keep_mode: bool) -> _Options:
-        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+    def _options(
+        self, tol: float, max_iter: int, keep_mode: bool, check_rotation: bool = True
+    ) -> _Options:
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True and check_rotation:
             return self._opt
         if not (tol > 0.0 and math.isfinite(tol)):
             raise InvalidArgument("tol", f"must be a positive finite number, got {tol!r}")
@@ -384,10 +401,13 @@ class CoreChain:
             raise InvalidArgument("max_iter", f"must be an int >= 0, got {max_iter!r}")
         opt = self._opt_other
         opt.tol, opt.max_iter, opt.keep_mode = float(tol), max_iter, int(bool(keep_mode))
+        opt.rotation_tol = ROTATION_TOL if check_rotation else 0.0
         return opt
 
-    def _options_ptr(self, tol: float, max_iter: int, keep_mode: bool) -> ctypes.c_void_p:
-        opt = self._options(tol, max_iter, keep_mode)
+    def _options_ptr(
+        self, tol: float, max_iter: int, keep_mode: bool, check_rotation: bool = True
+    ) -> ctypes.c_void_p:
+        opt = self._options(tol, max_iter, keep_mode, check_rotation)
         return self._p["opt"] if opt is self._opt else self._p["opt2"]
 
     def _load(self, buf: FloatArray, value: ArrayLike, name: str) -> None:
@@ -415,7 +435,14 @@ class CoreChain:
 
     def _raise(self, what: str, rep: _Report, tol: float) -> None:
         if rep.status == BAD_INPUT:
-            raise InvalidArgument(what, "the targets and the guess must be finite")
+            raise InvalidArgument(
+                what, "the targets and the guess must be finite, a target rotation a rotation"
+            )
+        if rep.status == TRACK_SINGULAR:
+            what = (
+                f"{what}: the tracked actuated path meets a singularity at {rep.track_t:.3g} of "
+                f"the way ({TRACK_WHY.get(rep.track_why, '?')})"
+            )
         if rep.status == MODE_CHANGE:
             what = f"{what}: Newton from the guess changed the working mode"
         raise ConvergenceError(f"{what} (|c| in m or rad)", rep.iterations, rep.residual, tol)
@@ -455,6 +482,71 @@ class CoreChain:
         if status:
             self._raise("compiled closed-loop FK", self._rep, tol)
         return self._q_out.copy()
+
+    # ------------------------------------------------- raw solves (no raising)
+    def solve_fk(
+        self,
+        qa: FloatArray,
+        guess: FloatArray,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> int:
+        """:meth:`fk` without the checks and without raising: the status (module constants
+        OK .. TRACK_SINGULAR) is returned, the solution or last iterate is in
+        :attr:`q_out`, the solve's report in :attr:`report`. ``qa`` (n_actuated,) and
+        ``guess`` (nq,) must be float64 arrays of those shapes (finiteness is checked in
+        C: BAD_INPUT); ``tol`` > 0 finite and ``max_iter`` >= 0 an int (else ValueError).
+        The chain engine's fast path (:meth:`pm_pin.chain.model.ChainModel.fk`)."""
+        np.copyto(self._qa_view, qa)
+        np.copyto(self._q_in, guess)
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            return int(self._fn["pmc_fk"](*self._fk_args))
+        p = self._p
+        return int(
+            self._fn["pmc_fk"](
+                p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
+                p["iw"], p["out"], p["rep"],
+            )
+        )  # fmt: skip
+
+    def solve_ik(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        position: FloatArray | None,
+        rotation: FloatArray | None,
+        guess: FloatArray,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+        check_rotation: bool = True,
+    ) -> int:
+        """:meth:`ik` without raising on a failed solve (as :meth:`solve_fk`): the status is
+        returned, q in :attr:`q_out`. ``position`` (3,) / ``rotation`` (3, 3) float arrays
+        (or None), ``guess`` (nq,); a bad shape or frame raises InvalidArgument; a target
+        that is not finite, or (``check_rotation``) a rotation that fails
+        pm_pin.validate's rotation check, is BAD_INPUT."""
+        self._make_task(self._task, frame, position, rotation)
+        np.copyto(self._q_in, guess)
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True and check_rotation:
+            return int(self._fn["pmc_ik"](*self._ik_args))
+        p = self._p
+        opt = self._options_ptr(tol, max_iter, keep_mode, check_rotation)
+        return int(
+            self._fn["pmc_ik"](p["m"], p["task"], p["q"], opt, p["w"], p["iw"], p["out"], p["rep"])
+        )
+
+    @property
+    def q_out(self) -> FloatArray:
+        """The last raw solve's q (nq,): the solution, or the last iterate or point tracked
+        (a buffer the next solve overwrites: copy it)."""
+        return self._q_out
+
+    @property
+    def report(self) -> _Report:
+        """The last solve's report: status, iterations, residual, mode, mode_guess,
+        track_why, track_t (pmc.h's pmc_report)."""
+        return self._rep
 
     def _make_task(
         self,

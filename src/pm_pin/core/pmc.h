@@ -59,8 +59,16 @@ enum pmc_status {
     PMC_OK = 0,
     PMC_NO_CONVERGENCE = 1, /* iteration cap or damping exhausted                    */
     PMC_MODE_CHANGE = 2,    /* converged, but only into another working mode         */
-    PMC_BAD_INPUT = 3,      /* a target or guess that is not finite                  */
-    PMC_BAD_MODEL = 4       /* pmc_check refused the model                           */
+    PMC_BAD_INPUT = 3,      /* a target or guess not finite, a rotation that is not  */
+    PMC_BAD_MODEL = 4,      /* pmc_check refused the model                           */
+    PMC_TRACK_SINGULAR = 5  /* FK without an assembly sign: the tracked actuated path */
+                            /* meets a singularity (pmc_report: track_t, track_why)   */
+};
+
+/* Why a tracked FK path was refused (pmc_report.track_why). */
+enum pmc_track_why {
+    PMC_TRACK_RANK = 1,  /* the velocity map cannot be solved (not finite)            */
+    PMC_TRACK_STEPS = 2  /* the steps shrink below PMC_TRACK_MIN_STEP of the path     */
 };
 
 /* Model-check codes (pmc_check). */
@@ -112,13 +120,19 @@ typedef struct pmc_options {
     double tol;             /* |[c; e]| at convergence (Euclidean, every row)      */
     int max_iter;           /* Newton steps per solve                              */
     int keep_mode;          /* refuse a solution in another working mode           */
+    double rotation_tol;    /* IK: refuse (PMC_BAD_INPUT) a target rotation with   */
+                            /* |R^T R - I| > this on an entry, or det R <= 0;      */
+                            /* <= 0: not checked                                    */
 } pmc_options;
 
 typedef struct pmc_report {
     int status;             /* enum pmc_status                                      */
-    int iterations;         /* steps of the last solve                              */
+    int iterations;         /* steps of the last solve (0 for PMC_MODE_CHANGE)      */
     double residual;        /* |[c; e]| at the returned q (or the last iterate)     */
     int mode;               /* sign of the working-mode determinant at q (0: none)  */
+    int mode_guess;         /* that sign at the guess (0: none, or not square)      */
+    int track_why;          /* PMC_TRACK_SINGULAR: enum pmc_track_why               */
+    double track_t;         /* PMC_TRACK_SINGULAR: fraction of the path tracked     */
 } pmc_report;
 
 PMC_API int pmc_abi_version(void);
@@ -145,8 +159,15 @@ PMC_API void pmc_residual(const pmc_model *m, const double *q, double *work, dou
                           double *G);
 /* q (+) v, Pinocchio's integrate (nq out). */
 PMC_API void pmc_integrate(const pmc_model *m, const double *q, const double *v, double *out);
+/* q1 (-) q0, Pinocchio's difference (nv out): the v with q0 (+) v = q1. */
+PMC_API void pmc_difference(const pmc_model *m, const double *q0, const double *q1, double *v);
 
-/* Closed-loop FK: actuated values qa -> q (nq) from a guess, in the guess's assembly mode. */
+/* Closed-loop FK: actuated values qa -> q (nq) from a guess, in the guess's assembly mode.
+ * Where the chain has no assembly sign at the guess (the passive system is not square,
+ * or singular there: idle DOF) and keep_mode is set, the mode is the guess's branch
+ * continued: the straight actuated path from the guess's values to qa is tracked
+ * (predictor v_p = -G_p^+ G_a dqa, Newton corrector) and refused (PMC_TRACK_SINGULAR,
+ * q = the last point tracked) where it meets a singularity. */
 PMC_API int pmc_fk(const pmc_model *m, const double *qa, const double *guess,
                    const pmc_options *opt, double *work, int *iwork, double *q,
                    pmc_report *rep);

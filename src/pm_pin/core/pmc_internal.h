@@ -29,7 +29,8 @@ int pmc_task_rows(const pmc_model *m, const pmc_task *t, const double *oMi, cons
 /* The workspace layout (offsets in doubles / ints), shared by every entry point:
  * oMi (12 nj), Jw (6 nv), D (6 nv) come first (pmc_residual uses only those). */
 typedef struct pmc_layout {
-    size_t oMi, Jw, D, c, ctry, G, A, F, F2, b, x, pw, q, qtry, q0, qs, v, dq, qa0, qav, doubles;
+    size_t oMi, Jw, D, c, ctry, G, A, F, F2, b, x, pw, q, qtry, q0, qs, v, dq, qa0, qav, qad,
+        doubles;
     size_t piv, piv2, freev, sel, ints;
 } pmc_layout;
 
@@ -60,6 +61,7 @@ static inline pmc_layout pmc_layout_of(const pmc_model *m)
     L.dq = o; o += nv;
     L.qa0 = o; o += na;
     L.qav = o; o += na;
+    L.qad = o; o += na;
     L.doubles = o;
     o = 0;
     L.piv = o; o += big;

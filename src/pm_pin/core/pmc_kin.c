@@ -8,7 +8,7 @@
 
 #define PMC_PI 3.14159265358979323846
 
-int pmc_abi_version(void) { return 1; }
+int pmc_abi_version(void) { return 2; }
 
 size_t pmc_sizeof_model(void) { return sizeof(pmc_model); }
 
@@ -724,6 +724,47 @@ void pmc_integrate(const pmc_model *m, const double *q, const double *v, double 
         default:
             for (int k = 0; k < n; ++k)
                 qi[k] += vi[k];
+            break;
+        }
+    }
+}
+
+/* ----------------------------------------------------------------- difference */
+void pmc_difference(const pmc_model *m, const double *q0, const double *q1, double *v)
+{
+    for (int i = 1; i < m->njoints; ++i) {
+        int kind = m->kind[i], n = pmc_kind_nv(kind);
+        const double *a = q0 + m->idx_q[i], *b = q1 + m->idx_q[i];
+        double *vi = v + m->idx_v[i];
+        switch (kind) {
+        case PMC_JOINT_REVOLUTE_UNB: /* the angle from (cos, sin) a to b */
+            vi[0] = atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1]);
+            break;
+        case PMC_JOINT_SPHERICAL: { /* log3(R_a^T R_b) */
+            double Ra[9], Rb[9], R[9];
+            quat_rotation(a, Ra);
+            quat_rotation(b, Rb);
+            for (int r = 0; r < 3; ++r)
+                for (int c = 0; c < 3; ++c)
+                    R[3 * r + c] = Ra[r] * Rb[c] + Ra[3 + r] * Rb[3 + c] + Ra[6 + r] * Rb[6 + c];
+            pmc_log3(R, vi);
+            break;
+        }
+        case PMC_JOINT_FREEFLYER: { /* log6(M_a^-1 M_b) */
+            double Ma[12], Mb[12], M[12];
+            quat_rotation(a + 3, Ma);
+            quat_rotation(b + 3, Mb);
+            for (int k = 0; k < 3; ++k) {
+                Ma[9 + k] = a[k];
+                Mb[9 + k] = b[k];
+            }
+            pmc_se3_inv_mul(Ma, Mb, M);
+            pmc_log6(M, vi);
+            break;
+        }
+        default:
+            for (int k = 0; k < n; ++k)
+                vi[k] = b[k] - a[k];
             break;
         }
     }

@@ -22,6 +22,13 @@
 #define PMC_MAX_STEP 0.3
 #define PMC_CHORD 1e-2
 #define PMC_STEP_TOL 1e-6 /* tolerance of the intermediate continuation steps */
+/* FK path tracking, chains without an assembly sign (as chain/solve.py's _track): the
+ * corrector's iteration cap on the way, its tolerance there, the largest correction
+ * relative to the predicted move, the smallest step (fraction of the path) */
+#define PMC_TRACK_ITER 12
+#define PMC_TRACK_TOL 1e-9
+#define PMC_TRACK_CORRECTION 0.5
+#define PMC_TRACK_MIN_STEP 1e-6
 /* pivots of the LU (relative to the largest entry) below which a system is taken as
  * singular and stepped on by the SVD: square systems, and Gram matrices (A^T A, A A^T,
  * whose pivots go as the squared singular values) */
@@ -38,7 +45,7 @@ enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_LS };
 typedef struct ws {
     const pmc_model *m;
     double *oMi, *Jw, *D, *c, *ctry, *G, *A, *F, *F2, *b, *x, *pw, *q, *qtry, *q0, *qs, *v, *dq;
-    double *qa0, *qav;
+    double *qa0, *qav, *qad;
     int *piv, *piv2, *freev, *sel;
     int nfree, nsel, ntask, op, rank, rank2;
     const pmc_task *task;
@@ -68,6 +75,7 @@ static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
     w->dq = work + L.dq;
     w->qa0 = work + L.qa0;
     w->qav = work + L.qav;
+    w->qad = work + L.qad;
     w->piv = iwork + L.piv;
     w->piv2 = iwork + L.piv2;
     w->freev = iwork + L.freev;
@@ -80,6 +88,36 @@ static int task_nrows(const pmc_task *t)
 {
     return t ? 3 * ((t->kind & PMC_TASK_POSITION ? 1 : 0) + (t->kind & PMC_TASK_ROTATION ? 1 : 0))
              : 0;
+}
+
+/* R (row-major) passes pm_pin.validate.rotation's check: every entry of R^T R - I within
+ * [-tol, tol] and det R > 0, in the same order of operations (False for NaN); tol <= 0:
+ * not checked */
+static int is_rotation(const double *R, double tol)
+{
+    if (tol <= 0.0)
+        return 1;
+    double a0 = R[0], b0 = R[1], c0 = R[2], a1 = R[3], b1 = R[4], c1 = R[5], a2 = R[6],
+           b2 = R[7], c2 = R[8], lo = -tol, e;
+    e = a0 * a0 + a1 * a1 + a2 * a2 - 1.0;
+    if (!(lo <= e && e <= tol))
+        return 0;
+    e = b0 * b0 + b1 * b1 + b2 * b2 - 1.0;
+    if (!(lo <= e && e <= tol))
+        return 0;
+    e = c0 * c0 + c1 * c1 + c2 * c2 - 1.0;
+    if (!(lo <= e && e <= tol))
+        return 0;
+    e = a0 * b0 + a1 * b1 + a2 * b2;
+    if (!(lo <= e && e <= tol))
+        return 0;
+    e = a0 * c0 + a1 * c1 + a2 * c2;
+    if (!(lo <= e && e <= tol))
+        return 0;
+    e = b0 * c0 + b1 * c1 + b2 * c2;
+    if (!(lo <= e && e <= tol))
+        return 0;
+    return a0 * (b1 * c2 - b2 * c1) - b0 * (a1 * c2 - a2 * c1) + c0 * (a1 * b2 - a2 * b1) > 0.0;
 }
 
 static int all_finite(const double *a, int n)
@@ -413,6 +451,89 @@ static void setup_rows(ws *w, const pmc_task *task, int fk)
     }
 }
 
+/* FK along the straight actuated path from the guess's values to qa, tracked (chains
+ * without an assembly sign at the guess; pm_pin.chain.solve's _track): each step predicts
+ * q + v with v_a = dqa, v_p = -G_p^+ G_a dqa (G at the last point, on the solver rows),
+ * and corrects with Newton on the passive coordinates from that operator (to
+ * PMC_TRACK_TOL in PMC_TRACK_ITER steps on the way, tol in max(max_iter,
+ * PMC_TRACK_ITER) at the end); a step is accepted if the corrector converges and moves
+ * q by at most PMC_TRACK_CORRECTION times the predicted move (plus 10 tol), else halved
+ * (doubled after a success). q holds the guess on entry. */
+static int fk_track(ws *w, const double *qa, const pmc_options *opt, double *q,
+                    pmc_report *rep)
+{
+    const pmc_model *m = w->m;
+    int nq = m->nq, nv = m->nv, na = m->nactuated, iters = 0;
+    double t = 0.0, h = 1.0, res = 0.0;
+    get_actuated(m, q, w->qa0);
+    for (;;) {
+        if (h > 1.0 - t)
+            h = 1.0 - t;
+        double tn = t + h >= 1.0 ? 1.0 : t + h;
+        int last = tn == 1.0;
+        for (int a = 0; a < na; ++a)
+            w->qav[a] = last ? qa[a] : w->qa0[a] + (qa[a] - w->qa0[a]) * tn;
+        /* the operator of the passive block at q (least norm where wide) */
+        eval(w, q, w->c, 1);
+        gather(w);
+        factor(w);
+        get_actuated(m, q, w->qad);
+        for (int a = 0; a < na; ++a)
+            w->qad[a] = w->qav[a] - w->qad[a];
+        for (int i = 0; i < m->nrows; ++i) { /* G_a dqa, every closure row */
+            double s = 0.0;
+            for (int a = 0; a < na; ++a)
+                s += w->G[(size_t)i * nv + m->idx_v[m->actuated_joint[a]]] * w->qad[a];
+            w->ctry[i] = s;
+        }
+        if (!op_step(w, w->ctry, w->dq)) { /* dq = -G_p^+ G_a dqa */
+            rep->track_t = t;
+            rep->track_why = PMC_TRACK_RANK;
+            return rep->status = PMC_TRACK_SINGULAR;
+        }
+        memset(w->v, 0, (size_t)nv * sizeof(double));
+        for (int a = 0; a < na; ++a)
+            w->v[m->idx_v[m->actuated_joint[a]]] = w->qad[a];
+        for (int j = 0; j < w->nfree; ++j)
+            w->v[w->freev[j]] = w->dq[j];
+        double moved = 0.0;
+        for (int k = 0; k < nv; ++k)
+            moved += w->v[k] * w->v[k];
+        moved = sqrt(moved);
+        pmc_integrate(m, q, w->v, w->qs); /* the prediction */
+        set_actuated(m, w->qs, w->qav);
+        memcpy(w->q, w->qs, (size_t)nq * sizeof(double));
+        double tol_k = last ? opt->tol : PMC_TRACK_TOL;
+        int cap = last ? (opt->max_iter > PMC_TRACK_ITER ? opt->max_iter : PMC_TRACK_ITER)
+                       : PMC_TRACK_ITER;
+        int ok = newton(w, w->q, tol_k, cap, 1, 0, 0, &iters, &res);
+        if (ok) {
+            pmc_difference(m, w->qs, w->q, w->v);
+            double d = 0.0;
+            for (int k = 0; k < nv; ++k)
+                d += w->v[k] * w->v[k];
+            ok = sqrt(d) <= PMC_TRACK_CORRECTION * moved + 10.0 * opt->tol;
+        }
+        if (ok) {
+            memcpy(q, w->q, (size_t)nq * sizeof(double));
+            t = tn;
+            if (last) {
+                rep->iterations = iters;
+                rep->residual = res;
+                return rep->status = PMC_OK;
+            }
+            h *= 2.0;
+            continue;
+        }
+        h *= 0.5;
+        if (h < PMC_TRACK_MIN_STEP) {
+            rep->track_t = t;
+            rep->track_why = PMC_TRACK_STEPS;
+            return rep->status = PMC_TRACK_SINGULAR;
+        }
+    }
+}
+
 static int fk_one(ws *w, const double *qa, const double *guess, const pmc_options *opt,
                   double *q, pmc_report *rep)
 {
@@ -421,19 +542,24 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
     double res = INFINITY;
     rep->iterations = 0;
     rep->residual = NAN;
-    rep->mode = 0;
+    rep->mode = rep->mode_guess = rep->track_why = 0;
+    rep->track_t = 0.0;
     if (!all_finite(qa, m->nactuated) || !all_finite(guess, nq)) {
         memcpy(q, guess, (size_t)nq * sizeof(double));
         return rep->status = PMC_BAD_INPUT;
     }
     setup_rows(w, NULL, 1);
     memcpy(w->q0, guess, (size_t)nq * sizeof(double));
-    /* a working mode exists where the system is square (elsewhere its sign is 0 at every
-     * q, as in chain/solve.py, and nothing is checked) */
+    /* an assembly mode exists where the passive system is square and regular at the
+     * guess: kept through Newton and the continuation; elsewhere (idle DOF), with
+     * keep_mode, the guess's branch is tracked to the target */
     int keep = opt->keep_mode && w->nsel == w->nfree;
     if (keep)
         ref = mode_at(w, w->q0, 1);
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
+    if (opt->keep_mode && (!keep || ref == 0))
+        return fk_track(w, qa, opt, q, rep);
+    rep->mode_guess = ref;
     set_actuated(m, q, qa);
     int status = PMC_NO_CONVERGENCE, have_c = 0, it0 = 0;
     if (keep) {
@@ -479,6 +605,8 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
             return rep->status = PMC_OK;
         }
         status = PMC_MODE_CHANGE;
+        rep->mode = got;
+        iters = 0; /* a mode change is reported with no iterations, as chain/solve.py does */
     }
     /* the direct attempt failed: keep what it reports, approach the target in steps */
     int first_iters = iters;
@@ -555,9 +683,11 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
     double res = INFINITY;
     rep->iterations = 0;
     rep->residual = NAN;
-    rep->mode = 0;
+    rep->mode = rep->mode_guess = rep->track_why = 0;
+    rep->track_t = 0.0;
     if (!all_finite(guess, nq) || !all_finite(task->position, 3) ||
-        !all_finite(task->rotation, 9) || !all_finite(task->frame, 12)) {
+        !all_finite(task->rotation, 9) || !all_finite(task->frame, 12) ||
+        ((task->kind & PMC_TASK_ROTATION) && !is_rotation(task->rotation, opt->rotation_tol))) {
         memcpy(q, guess, (size_t)nq * sizeof(double));
         return rep->status = PMC_BAD_INPUT;
     }
@@ -568,6 +698,7 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
     int keep = opt->keep_mode && w->nsel == w->nfree;
     if (keep)
         ref = mode_at(w, w->q0, 1);
+    rep->mode_guess = ref;
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
     int status = PMC_NO_CONVERGENCE;
     if (keep) /* c(q0) came with the mode */
@@ -581,6 +712,8 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
             return rep->status = PMC_OK;
         }
         status = PMC_MODE_CHANGE;
+        rep->mode = got;
+        iters = 0;
     }
     int first_iters = iters;
     double first_res = res;
