@@ -212,8 +212,9 @@ def test_actuation_jacobian_inverts_the_output_rate_and_refuses_a_toggle() -> No
 
 
 def test_a_warm_started_fk_path_reuses_its_step_operator() -> None:
-    """Along a smooth path each FK needs the mode check's Jacobian and few others."""
-    cm = _chain("stewart (3d, balls)")
+    """Along a smooth path each FK needs the mode check's Jacobian and few others (the
+    Python engine's warm start: the core keeps none, its warm start is the guess)."""
+    cm = ChainModel.from_files(*CHAINS["stewart (3d, balls)"], meshes=False, backend="python")
     path = np.linspace(0.0, 0.02, 50)[:, None] * np.array([1.0, -1.0, 0.5, 0.2, -0.3, 0.8])
     servo = cm.servo()
     q = servo.fk(path[0])

@@ -842,7 +842,9 @@ class ChainSolvers:
             except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
                 status = BAD_INPUT
             if status == OK:
-                return core.q_out.copy()
+                q = core.q_out.copy()
+                pin.forwardKinematics(self.model, self.data, q)  # as the Python engine leaves it
+                return q
             if status != BAD_INPUT:
                 raise self._core_fk_error(status, target, q0, tol)
             finite_array(target, "actuated values")  # what was not finite: refused here
