@@ -18,8 +18,10 @@ call per solve (row ``core``); the largest |c| over every solution, evaluated by
 Pinocchio through ``ChainModel.residual``, is printed. Row ``batch``: the same solves in
 ``fk_batch`` / ``ik_batch`` calls of 10 solves (warm: ``path=True``), the time per solve,
 i.e. with the Python around each call amortised (nearer what a C caller, e.g. a LinuxCNC
-component, pays). For reference the Python engine (``ChainModel.fk`` / ``ik``,
-with its warm start) is timed on the same targets (row ``python``).
+component, pays). Row ``chain``: the public API on the core, ``ChainModel.fk`` / ``ik``
+(``backend="core"``, the default where the core is built), each warm call from the last
+solution; row ``python``: the same calls with ``backend="python"`` (the Python engine,
+warm calls through a servo, which owns its warm start).
 
 placo (Rhoban, PyPI placo 0.10.2 with its own pin 3.8) runs in a benchmark-only venv,
 never a dependency of pm_pin::
@@ -171,7 +173,8 @@ class Problem:
     def __init__(self, name: str, samples: int) -> None:
         self.name = name
         urdf, yml = _files(ROBOTS[name])
-        self.cm = cm = ChainModel.from_files(urdf, yml, meshes=False)
+        self.cm = cm = ChainModel.from_files(urdf, yml, meshes=False, backend="python")
+        self.api = ChainModel.from_files(urdf, yml, meshes=False, backend="core")
         self.core = CoreChain.from_chain(cm)
         self.home = np.array(cm.q_home)
         qa0, step = cm.actuated(self.home), _steps(cm)
@@ -271,8 +274,9 @@ class Problem:
             timed("ik_cold", cc.ik_batch, self.frame, cold_p, cold_R, self.home)
         return out
 
-    def round_python(self, repeats: int) -> dict[str, list[float]]:
-        cm, perf = self.cm, time.perf_counter
+    def round_api(self, repeats: int) -> dict[str, list[float]]:
+        """The public API on the core: ``ChainModel.fk`` / ``ik``, warm from the last q."""
+        cm, perf = self.api, time.perf_counter
         times: dict[str, list[float]] = {
             k: [] for k in ("fk_warm", "ik_warm", "fk_cold", "ik_cold")
         }
@@ -283,8 +287,35 @@ class Problem:
             times["fk_warm"].append(perf() - t0)
         q = self.q_path.q[0]
         for T in self.ik_path:
+            p, R = T[:3, 3], T[:3, :3]
             t0 = perf()
-            q = cm.ik(self.frame, T[:3, 3], T[:3, :3], q)
+            q = cm.ik(self.frame, p, R, q)
+            times["ik_warm"].append(perf() - t0)
+        p, R = self.ik_cold[:3, 3], self.ik_cold[:3, :3]
+        for _ in range(repeats):
+            t0 = perf()
+            cm.fk(self.fk_cold, self.home)
+            times["fk_cold"].append(perf() - t0)
+            t0 = perf()
+            cm.ik(self.frame, p, R, self.home)
+            times["ik_cold"].append(perf() - t0)
+        return times
+
+    def round_python(self, repeats: int) -> dict[str, list[float]]:
+        cm, perf = self.cm, time.perf_counter
+        times: dict[str, list[float]] = {
+            k: [] for k in ("fk_warm", "ik_warm", "fk_cold", "ik_cold")
+        }
+        servo = cm.servo(self.q_path.q[0])
+        for qa in self.fk_path:
+            t0 = perf()
+            servo.fk(qa)
+            times["fk_warm"].append(perf() - t0)
+        servo = cm.servo(self.q_path.q[0])
+        for T in self.ik_path:
+            p, R = T[:3, 3], T[:3, :3]
+            t0 = perf()
+            servo.ik(self.frame, p, R)
             times["ik_warm"].append(perf() - t0)
         for _ in range(repeats):
             t0 = perf()
@@ -357,6 +388,7 @@ def main() -> None:
                 print(f"{name}: placo setup failed: {ans['error']}")
         ours = {k: [] for k in keys}
         pyth = {k: [] for k in keys}
+        api = {k: [] for k in keys}
         batch = {k: [] for k in keys}
         theirs: dict[str, list[float]] = {k: [] for k in keys}
         res_ours = dict.fromkeys(keys, 0.0)
@@ -379,15 +411,20 @@ def main() -> None:
                         fails[k] += got["failures"][k]
                         steps[k] = statistics.median(got["steps"][k])
             p = prob.round_python(args.repeats)
+            a = prob.round_api(args.repeats)
             b = prob.round_batch(args.repeats)
             for k in keys:
                 pyth[k] += p[k]
+                api[k] += a[k]
                 batch[k] += b[k]
         print(f"{name:14s} {'core':8s}" + "".join(f"{_us(ours[k]):10.1f}" for k in keys)
               + f"{max(res_ours.values()):10.1e}")  # fmt: skip
         print(f"{'':14s} {'batch':8s}" + "".join(f"{_us(batch[k]):10.1f}" for k in keys)
               + "  (core, batches of 10 solves: per solve)")  # fmt: skip
-        print(f"{'':14s} {'python':8s}" + "".join(f"{_us(pyth[k]):10.1f}" for k in keys))
+        print(f"{'':14s} {'chain':8s}" + "".join(f"{_us(api[k]):10.1f}" for k in keys)
+              + "  (ChainModel.fk / ik on the core)")  # fmt: skip
+        print(f"{'':14s} {'python':8s}" + "".join(f"{_us(pyth[k]):10.1f}" for k in keys)
+              + "  (ChainModel backend='python', warm by a servo)")  # fmt: skip
         if placo_ok:
             print(
                 f"{'':14s} {'placo':8s}" + "".join(f"{_us(theirs[k]):10.1f}" for k in keys)
@@ -397,6 +434,8 @@ def main() -> None:
             )  # fmt: skip
             ratios = "".join(f"{_us(ours[k]) / _us(theirs[k]):10.2f}" for k in keys)
             print(f"{'':14s} {'ratio':8s}" + ratios + "  (core / placo)")
+            ratios = "".join(f"{_us(api[k]) / _us(theirs[k]):10.2f}" for k in keys)
+            print(f"{'':14s} {'ratio':8s}" + ratios + "  (chain / placo)")
     if placo is not None:
         placo.close()
     else:
