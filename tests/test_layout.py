@@ -125,7 +125,8 @@ def test_the_chain_engine_loads_nothing_of_the_mechanism() -> None:
     ).stdout
     loaded = eval(out)  # a printed list of module names
     assert loaded, "nothing was imported"
-    allowed = ("", "chain", "errors", "rotations", "validate", "_io", "_compat")
+    # core: the compiled kinematics the chain's FK and IK run on (below chain, generic)
+    allowed = ("", "chain", "core", "errors", "rotations", "validate", "_io", "_compat")
     assert all(_part(m) in allowed for m in loaded), loaded
 
 

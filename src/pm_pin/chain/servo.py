@@ -12,7 +12,9 @@ solution ``q`` as the next guess, both in plain view::
         q = servo.fk(qa)        # from servo.q, then servo.q = q
 
 Its answers keep the assembly mode of its last solution like ``cm.fk(qa,
-servo.q)`` does, and equal them to within the solver tolerance (|c| <=
+servo.q)`` does. On the compiled core (``cm.backend == "core"``) they are those
+answers bit for bit (the core's warm start is the guess; ``warm`` is unused); on
+the Python engine they equal them to within the solver tolerance (|c| <=
 ``tol``), not bit for bit: the warm start changes the iterates.
 :meth:`ChainServo.reset` starts it afresh.
 """
