@@ -56,6 +56,9 @@ G_FAR = exp_so3([-0.877, -1.646, -2.034]) @ R_FAR
 S_THROUGH = MECH.ik(rotation_z(np.radians([-10.0, -12.0, -14.0, -16.0])))
 COMMITTED = Path(__file__).resolve().parents[1] / "description"
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
+MACHINES = Path(__file__).resolve().parents[1] / "machines"
+DELTA = str(MACHINES / "kossel_delta" / "kossel_delta.toml")
+FIVE_BAR = str(MACHINES / "five_bar" / "five_bar.toml")
 
 
 def _cm() -> Any:
@@ -635,6 +638,42 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "not found",
     ),
     ("params-folder", ["ik", "--xyz", "0", "0", "0", "--params", "{tmp}"], 2, "folder"),
+    (
+        "machine-size-helix-in-a-plane",
+        ["machine", "size", FIVE_BAR, "--trajectory", "helix"],
+        2,
+        "helix rises along Z: the task needs Z",
+    ),
+    (
+        "machine-size-rotation-of-a-delta",
+        ["machine", "size", DELTA, "--trajectory", "paper-x"],
+        2,
+        "the task has no A B C",
+    ),
+    (
+        "machine-size-delta-count",
+        ["machine", "size", DELTA, "--delta-mm", "1", "2"],
+        2,
+        "--delta-mm takes 3 numbers (X Y Z), got 2",
+    ),
+    (
+        "machine-size-unknown-move",
+        ["machine", "size", DELTA, "--trajectory", "spiral"],
+        2,
+        "--trajectory",
+    ),
+    (
+        "machine-size-csv-columns",
+        ["machine", "size", DELTA, "--trajectory", "{tmp}/file.txt"],
+        2,
+        "needs a CSV header with columns t_s, X_mm, Y_mm, Z_mm",
+    ),
+    (
+        "machine-size-off-the-limits",  # a motion no drive can run: exit 1, where and why
+        ["machine", "size", DELTA, "--delta-mm", "0", "0", "400"],
+        1,
+        "actuator carriage1 at",
+    ),
     (
         "study-out-exists",  # the command line's words (--resume), not the API's (resume=True)
         ["study", "run", str(STUDIES / "drive_and_rod.toml"), "--out", "{tmp}", "--workers", "0"],

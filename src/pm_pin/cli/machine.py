@@ -315,3 +315,7 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     e.add_argument("machine", metavar="MACHINE.toml", help="the machine file")
     e.add_argument("file", metavar="FILE", help="the MJCF file to write")
     e.set_defaults(func=_cmd_export_mjcf)
+
+    from pm_pin.cli import machine_motion
+
+    machine_motion.register(msub)

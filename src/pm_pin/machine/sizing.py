@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from pm_pin.drive.drive import Drive
 from pm_pin.drive.sizing import AxisSizing, SizingReport, plot_sizing, size_profile
 
@@ -30,7 +32,12 @@ def size_drive(
     the inertia ratio uses each slider's effective mass at home (the diagonal
     of V^T M V on the constraint manifold).
     """
-    dyn = mech.dynamics()
-    prof = dyn.trajectory_forces(traj)
-    m_eff = dyn.effective_inertia(mech.pinocchio().q_home)
-    return size_profile(prof, drive, m_eff, mech.params.payload_mass)
+    from pm_pin.chain.dynamics import ForceProfile
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.machine.protocol import PoseMotion
+
+    eng = PaperEngine(mech)  # the shared path: the same motion and efforts as any machine's
+    z = np.zeros(np.shape(traj.omega))
+    mo = eng.motion(PoseMotion(z, traj.R, z, traj.omega, z, traj.omega_dot))
+    prof = ForceProfile(traj.t, mo.effort, mo.position, mo.rate, mo.acceleration, traj.name)
+    return size_profile(prof, drive, eng.effective_inertia(), eng.payload_kg)

@@ -1,0 +1,152 @@
+"""``pm-pin machine size MACHINE.toml``: size every drive of any machine along a motion.
+
+The motion is a built-in move from home (``line``, ``circle``, ``helix`` for
+machines with X Y (Z), ``paper-x|y|z|xyz`` for machines with A B C; smooth
+profile over ``--duration-s``) or a task-space CSV (``t_s`` and ``X_mm`` ..
+``C_deg`` per task letter). Exit status as ``pm-pin size``: 0 every axis
+passes, 1 one fails or the motion leaves the workspace or the limits, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from typing import TYPE_CHECKING, Any
+
+from pm_pin.cli._common import Parser, UsageError, finite, number, output_file
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.model import Machine
+    from pm_pin.machine.moves import TaskPath
+
+
+def _path(args: argparse.Namespace, m: Machine) -> TaskPath:
+    from pm_pin.machine.moves import path_from_word
+
+    p0, R0 = m.task_to_pose(m.home_task)
+    delta = None
+    if args.delta_mm is not None:
+        pos = [k for k in m.task if k in "XYZ"]
+        if len(args.delta_mm) != len(pos):
+            raise UsageError(
+                f"--delta-mm takes {len(pos)} numbers ({' '.join(pos)}), got {len(args.delta_mm)}"
+            )
+        d = [0.0, 0.0, 0.0]
+        for k, v in zip(pos, finite(args.delta_mm, "--delta-mm"), strict=True):
+            d["XYZ".index(k)] = v * 1e-3
+        delta = d
+    try:
+        return path_from_word(
+            args.trajectory,
+            m.task,
+            p0,
+            R0,
+            delta=delta,
+            radius=args.radius_mm * 1e-3,
+            pitch=args.pitch_mm * 1e-3,
+            amplitude_deg=args.amplitude_deg,
+        )
+    except ValueError as exc:
+        raise UsageError(f"--trajectory: {exc}") from None
+
+
+def _cmd_size(args: argparse.Namespace) -> int:
+    from pm_pin.drive.axis_sizing import plot_axes
+    from pm_pin.machine.model import Machine
+    from pm_pin.machine.moves import load_task_csv
+    from pm_pin.machine.protocol import InfeasibleMotion
+    from pm_pin.machine.size import size_machine
+
+    if args.plot:
+        output_file(args.plot, "--plot")
+    m = Machine.load(args.machine)
+    if os.path.isfile(args.trajectory):
+        try:
+            traj = load_task_csv(args.trajectory, m.task, *m.task_to_pose(m.home_task))
+        except ValueError as exc:
+            raise UsageError(f"--trajectory: {exc}") from None
+    else:
+        traj = _path(args, m).timed(args.duration_s, int(args.samples))
+    try:
+        report = size_machine(m, traj, safety_factor=args.safety_factor)
+    except InfeasibleMotion as exc:
+        sys.stderr.write(f"pm-pin machine size: {exc}\n")
+        return 1
+    if args.plot:
+        plot_axes(report, args.plot)
+    if args.json:
+        out: dict[str, Any] = {"machine": m.name, **report.to_dict()}
+        print(json.dumps(out))
+    else:
+        print(f"{m.name} ({args.machine})")
+        print(report.table())
+        print(
+            f"PASS: every axis has torque and step-rate margin (margin {report.margin:.3f})"
+            if report.passed
+            else "FAIL: "
+            + "; ".join(f"{a.joint}: {a.binding}" for a in report.axes if not a.passed)
+        )
+        if args.plot:
+            print(f"wrote {args.plot}")
+    return 0 if report.passed else 1
+
+
+def add_move_flags(p: argparse.ArgumentParser) -> None:
+    """The flags of a built-in move or a CSV (``size`` and ``plan``)."""
+    p.add_argument(
+        "--trajectory",
+        default="line",
+        help="line (default), circle, helix, paper-x|y|z|xyz, or a CSV file (t_s, X_mm.., A_deg..)",
+    )
+    p.add_argument(
+        "--delta-mm",
+        nargs="+",
+        type=float,
+        metavar="D",
+        help="line: displacement per position letter [mm] (default 20 mm along the first)",
+    )
+    p.add_argument(
+        "--radius-mm",
+        type=number(0.0, lo_open=True),
+        default=20.0,
+        help="circle, helix: radius [mm] (20)",
+    )
+    p.add_argument(
+        "--pitch-mm", type=number(), default=10.0, help="helix: rise in one turn [mm] (10)"
+    )
+    p.add_argument(
+        "--amplitude-deg",
+        type=number(-180.0, 180.0),
+        default=10.0,
+        help="paper-*: angle [deg] (10)",
+    )
+
+
+def register(msub: argparse._SubParsersAction[Parser]) -> None:
+    """Add ``size`` to ``pm-pin machine``'s sub-commands."""
+    p = msub.add_parser("size", help="size every drive along a motion (exit 1 if one fails)")
+    p.add_argument("machine", metavar="MACHINE.toml", help="the machine file")
+    add_move_flags(p)
+    p.add_argument(
+        "--duration-s",
+        type=number(0.0, lo_open=True),
+        default=1.0,
+        help="duration of a built-in move [s] (1), smooth profile",
+    )
+    p.add_argument(
+        "--samples",
+        type=number(2, 10_000_000, integer=True),
+        default=201,
+        help="samples of a built-in move (201)",
+    )
+    p.add_argument(
+        "--safety-factor",
+        type=number(1.0),
+        default=1.5,
+        help="required ratio of available to demanded torque (1.5)",
+    )
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--plot", metavar="FILE", help="torque-speed demand per axis (PNG)")
+    p.set_defaults(func=_cmd_size)

@@ -1,0 +1,306 @@
+"""The two implementations of :class:`~pm_pin.machine.protocol.MechanismModel`.
+
+:class:`ChainEngine` runs any machine file (:class:`~pm_pin.machine.model.Machine`)
+through the chain's solvers and Pinocchio. At each pose q comes from the
+chain's closed-loop IK of the tool frame (each sample from the last); then,
+with G the independent rows of the closure Jacobian and J the commanded rows
+of the tool frame's Jacobian (world-aligned: linear rows of X Y Z, angular rows
+for A B C), the square system
+
+    A = [G; J],   A v = [0; x_dot],   A a = [-gamma(q, v); x_ddot - Jdot v]
+
+gives the joint velocity v and an acceleration a that closes every loop and
+moves the tool frame as asked (gamma: the closures' drift,
+:meth:`~pm_pin.chain.model.ChainModel.constraint_drift`; Jdot v: the frame's
+classical acceleration at a = 0). The efforts are V^T rnea(q, v, a)
+(:meth:`~pm_pin.chain.dynamics.ChainDynamics.efforts`). A singular A is a
+type I singularity (the tool frame locked, the actuators can still move, or
+the reverse), a singular passive block G_p a type II one.
+
+:class:`PaperEngine` is the 3-PSU/S closed form (:class:`pm_pin.psus.Mechanism`):
+its batched IK, singularity report, Jacobian and closed-form motion state,
+the same numbers ``pm-pin size`` and ``pm-pin plan`` have always used.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from pm_pin.chain.dynamics import ChainDynamics
+from pm_pin.errors import ConvergenceError
+from pm_pin.machine.protocol import (
+    ActuatorMotion,
+    BoolArray,
+    Conditioning,
+    FloatArray,
+    InfeasibleMotion,
+    PoseMotion,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.model import Machine
+    from pm_pin.psus.mechanism import Mechanism
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _cond(M: FloatArray) -> float:
+    sv = np.linalg.svd(M, compute_uv=False)
+    if not sv.size or sv[-1] <= 1e-14 * max(sv[0], 1e-300):
+        return math.inf
+    return float(sv[0] / sv[-1])
+
+
+class ChainEngine:
+    """A machine file's chain as a :class:`~pm_pin.machine.protocol.MechanismModel`.
+
+    Args:
+        machine: The loaded machine.
+    """
+
+    def __init__(self, machine: Machine) -> None:
+        self.machine = machine
+        self.cm = machine.cm
+        self.name = machine.name
+        self.task = machine.task
+        self.n_actuated = machine.n_actuated
+        self.lower = machine.limits.lower
+        self.upper = machine.limits.upper
+        self.payload_kg = float(machine.spec.payload)
+        self.dynamics = ChainDynamics(self.cm)
+        self._fid = int(self.cm.model.getFrameId(machine.tool_frame))
+        self._pos_rows = [i for i, k in enumerate("XYZ") if k in self.task]
+        self._rotation = "A" in self.task
+        self._twist_rows = self._pos_rows + ([3, 4, 5] if self._rotation else [])
+        self._rows = self.cm.independent_rows
+        self._cache: tuple[bytes, FloatArray, BoolArray] | None = None
+
+    def units(self) -> list[str]:
+        """Display unit per actuator."""
+        return self.machine.units()
+
+    def home_pose(self) -> tuple[FloatArray, FloatArray]:
+        """Tool frame position [m] and rotation at home."""
+        return self.machine.task_to_pose(self.machine.home_task)
+
+    # ------------------------------------------------------------ kinematics
+    def _solve_q(self, position: FloatArray, R: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """Full q (N, nq) of N poses, each IK from the last solution; NaN rows unsolved."""
+        key = position.tobytes() + R.tobytes()
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1], self._cache[2]
+        m = self.machine
+        rest = m._rest_position
+        Q = np.full((len(position), self.cm.nq), np.nan)
+        ok = np.zeros(len(position), dtype=bool)
+        guess = np.array(self.cm.q_home)
+        for n in range(len(position)):
+            p = rest.copy()
+            p[self._pos_rows] = position[n, self._pos_rows]
+            try:
+                q = self.cm.ik(
+                    m.tool_frame,
+                    p if self._pos_rows else None,
+                    R[n] if self._rotation else None,
+                    guess=guess,
+                    tol=1e-12,
+                    check=False,
+                )
+            except ConvergenceError:
+                continue
+            Q[n], ok[n], guess = q, True, q
+        self._cache = (key, Q, ok)
+        return Q, ok
+
+    def ik_poses(self, position: FloatArray, R: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """Machine values (N, na) of N poses (NaN where unsolved) and the mask."""
+        Q, ok = self._solve_q(np.asarray(position, float), np.asarray(R, float))
+        out = np.full((len(Q), self.n_actuated), np.nan)
+        idx = self.cm._idx_actuated_q
+        out[ok] = Q[ok][:, idx] + self.machine._offset
+        return out, ok
+
+    def fk_path(
+        self, actuated: FloatArray, guess: tuple[FloatArray, FloatArray] | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Poses along machine values (N, na), from home or the IK of ``guess``."""
+        q0 = None
+        if guess is not None:
+            Q, ok = self._solve_q(
+                np.asarray(guess[0], float)[None], np.asarray(guess[1], float)[None]
+            )
+            q0 = Q[0] if ok[0] else None
+        QQ = self.cm.fk_path(np.asarray(actuated, float) - self.machine._offset, q0)
+        P = np.empty((len(QQ), 3))
+        RR = np.empty((len(QQ), 3, 3))
+        for n, q in enumerate(QQ):
+            P[n], RR[n] = self.machine.frame_pose(q)
+        return P, RR
+
+    def _system(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """A = [G_indep; J_task] at q (n_rows, nv), and the full G."""
+        cm = self.cm
+        G = cm.constraint_jacobian(q)  # leaves the kinematics of q in data
+        J = pin.getFrameJacobian(cm.model, cm.data, self._fid, _LWA)[self._twist_rows]
+        return np.concatenate([G[self._rows], J]), G
+
+    def _first_bad(self, ok: BoolArray) -> InfeasibleMotion:
+        n = int(np.argmin(ok))
+        return InfeasibleMotion(
+            n, "unreachable", "the tool frame pose is out of reach (no closed-loop IK solution)"
+        )
+
+    def joint_states(
+        self, poses: PoseMotion
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """q (N, nq), v and a (N, nv) closing every loop, and V (N, nv, na) (module docstring).
+
+        Raises:
+            InfeasibleMotion: a pose out of reach, or [G; J] singular.
+        """
+        Q, ok = self._solve_q(np.asarray(poses.position, float), np.asarray(poses.R, float))
+        if not np.all(ok):
+            raise self._first_bad(ok)
+        xd, xdd = poses.twist_rows(self._pos_rows, self._rotation)
+        cm, n, na = self.cm, len(Q), self.n_actuated
+        nv, nc = cm.nv, len(self._rows)
+        v_all = np.empty((n, nv))
+        a_all = np.empty((n, nv))
+        V_all = np.empty((n, nv, na))
+        for k in range(n):
+            q = Q[k]
+            A, G = self._system(q)
+            V_all[k] = cm._velocity_map(G)
+            rhs = np.concatenate([np.zeros(nc), xd[k]])
+            square = A.shape[0] == A.shape[1]
+            try:
+                v = np.linalg.solve(A, rhs) if square else np.linalg.lstsq(A, rhs, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                raise InfeasibleMotion(
+                    k, "singular", "type I singularity: [G; J] is singular"
+                ) from None
+            gamma = cm.constraint_drift(q, v)  # forward kinematics of (q, v, 0) in data
+            acc = pin.getFrameClassicalAcceleration(cm.model, cm.data, self._fid, _LWA)
+            drift = np.concatenate([acc.linear, acc.angular])[self._twist_rows]
+            rhs_a = np.concatenate([-gamma[self._rows], xdd[k] - drift])
+            a = np.linalg.solve(A, rhs_a) if square else np.linalg.lstsq(A, rhs_a, rcond=None)[0]
+            v_all[k], a_all[k] = v, a
+        return Q, v_all, a_all, V_all
+
+    def motion(self, poses: PoseMotion) -> ActuatorMotion:
+        """Actuated motion and efforts V^T rnea(q, v, a) (module docstring)."""
+        Q, v, a, V = self.joint_states(poses)
+        effort = self.dynamics.efforts(Q, v, a, V)
+        ia = self.cm.idx_actuated
+        pos = Q[:, self.cm._idx_actuated_q] + self.machine._offset
+        return ActuatorMotion(pos, v[:, ia], a[:, ia], effort)
+
+    def conditioning(self, position: FloatArray, R: FloatArray) -> Conditioning:
+        """cond [G; J] (type I), cond G_p (type II) and sign det G_p per pose."""
+        Q, ok = self._solve_q(np.asarray(position, float), np.asarray(R, float))
+        n = len(Q)
+        k1 = np.full(n, math.inf)
+        k2 = np.full(n, math.inf)
+        sign = np.zeros(n, dtype=np.int8)
+        for k in np.flatnonzero(ok):
+            A, G = self._system(Q[k])
+            k1[k] = _cond(A)
+            Gp = G[self._rows][:, self.cm.idx_passive]
+            k2[k] = _cond(Gp)
+            if Gp.shape[0] == Gp.shape[1]:
+                sign[k] = int(np.sign(np.linalg.det(Gp)))
+        return Conditioning(k1, k2, sign)
+
+    def actuation_jacobian(self, position: FloatArray, R: FloatArray) -> FloatArray:
+        """dq_a/dt per task row, (N, na, n_task), from [G; J] dq = [0; x_dot]."""
+        Q, ok = self._solve_q(np.asarray(position, float), np.asarray(R, float))
+        if not np.all(ok):
+            raise self._first_bad(ok)
+        nc, nt = len(self._rows), len(self._twist_rows)
+        out = np.empty((len(Q), self.n_actuated, nt))
+        rhs = np.concatenate([np.zeros((nc, nt)), np.eye(nt)])
+        for k, q in enumerate(Q):
+            A, _ = self._system(q)
+            X = np.linalg.solve(A, rhs) if A.shape[0] == A.shape[1] else np.linalg.pinv(A) @ rhs
+            out[k] = X[self.cm.idx_actuated]
+        return out
+
+    def effective_inertia(self) -> FloatArray:
+        """diag(V^T M V) at home [kg] or [kg m^2] (payload included)."""
+        return self.dynamics.effective_inertia(self.cm.q_home)
+
+
+class PaperEngine:
+    """The 3-PSU/S closed form as a :class:`~pm_pin.machine.protocol.MechanismModel`.
+
+    Task A B C (its orientation); actuated values the slider travels |B_iC_i|
+    [m], 0 .. rail length. Unreachable or singular poses raise the closed
+    form's own errors (:class:`~pm_pin.errors.UnreachablePose`,
+    :class:`~pm_pin.errors.SingularConfiguration`) from :meth:`motion`.
+
+    Args:
+        mech: The mechanism.
+    """
+
+    task = ("A", "B", "C")
+    n_actuated = 3
+
+    def __init__(self, mech: Mechanism) -> None:
+        self.mech = mech
+        self.name = "psus"
+        self.lower = np.zeros(3)
+        self.upper = np.asarray(mech.geometry.rail_length, dtype=float)
+        self.payload_kg = float(mech.params.payload_mass)
+
+    def units(self) -> list[str]:
+        """Slider travels: mm."""
+        return ["mm"] * 3
+
+    def home_pose(self) -> tuple[FloatArray, FloatArray]:
+        """The platform centre [m] and I."""
+        return np.asarray(self.mech.geometry.center, float), np.eye(3)
+
+    def ik_poses(self, position: FloatArray, R: FloatArray) -> tuple[FloatArray, BoolArray]:
+        """Closed-form IK with a mask (``position`` is ignored: the centre is fixed)."""
+        s, ok = self.mech.ik(R, on_unreachable="mask")
+        return np.where(ok[..., None], s, np.nan), ok
+
+    def fk_path(
+        self, actuated: FloatArray, guess: tuple[FloatArray, FloatArray] | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """FK along travels, in the assembly mode of ``guess`` (default home)."""
+        R = self.mech.fk_trajectory(actuated, None if guess is None else guess[1])
+        P = np.broadcast_to(self.mech.geometry.center, (len(R), 3)).copy()
+        return P, R
+
+    def motion(self, poses: PoseMotion) -> ActuatorMotion:
+        """The closed form's motion state (``Dynamics.motion_state``) and V^T rnea."""
+        dyn = self.mech.dynamics()
+        st = dyn.motion_state(poses.R, poses.omega, poses.omega_dot)
+        return ActuatorMotion(st.s, st.sdot, st.sddot, dyn.efforts(st.q, st.v, st.a, st.V))
+
+    def conditioning(self, position: FloatArray, R: FloatArray) -> Conditioning:
+        """The closed form's singularity report: worst leg's kappa_I, kappa_II, sign det K."""
+        rep = self.mech.singularity_report(R)
+        return Conditioning(np.max(rep.type1_condition, axis=-1), rep.type2_condition, rep.det_sign)
+
+    def actuation_jacobian(self, position: FloatArray, R: FloatArray) -> FloatArray:
+        """ds/dt = J omega [m/rad], (N, 3, 3)."""
+        return np.asarray(self.mech.jacobian(R)).reshape(-1, 3, 3)
+
+    def effective_inertia(self) -> FloatArray:
+        """diag(V^T M V) at home [kg]."""
+        return self.mech.dynamics().effective_inertia(self.mech.pinocchio().q_home)
+
+
+def engine_of(obj: Machine | Mechanism) -> ChainEngine | PaperEngine:
+    """The engine of a machine (chain) or of the paper's mechanism (closed form)."""
+    from pm_pin.machine.model import Machine
+
+    if isinstance(obj, Machine):
+        return ChainEngine(obj)
+    return PaperEngine(obj)
