@@ -93,6 +93,44 @@ def _cmd_size(args: argparse.Namespace) -> int:
     return 0 if report.passed else 1
 
 
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from pm_pin.machine.model import Machine
+    from pm_pin.machine.protocol import InfeasibleMotion
+    from pm_pin.machine.size import size_machine
+    from pm_pin.planning.machine_topp import plan_machine
+
+    m = Machine.load(args.machine)
+    if os.path.isfile(args.trajectory):
+        raise UsageError("--trajectory: machine plan takes a built-in path (a CSV path: not yet)")
+    path = _path(args, m)
+    try:
+        plan = plan_machine(m, path, limits=args.limits, grid=int(args.grid))
+        check = size_machine(m, plan.trajectory(2001))
+    except InfeasibleMotion as exc:
+        sys.stderr.write(f"pm-pin machine plan: {exc}\n")
+        return 1
+    out = plan.summary()
+    out["size_margin"] = check.margin
+    out["size_passed"] = check.passed
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"{m.name}: {path.name} in {plan.duration:.4f} s with the {args.limits} limits "
+            f"({len(plan.s)} grid points, {plan.passes} passes)"
+        )
+        print(
+            "binding (grid points): "
+            + ", ".join(f"{k}: {v}" for k, v in out["binding_grid_points"].items())
+        )
+        print(
+            "peak demand / limit: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in out["peak_utilisation"].items())
+        )
+        print(f"sized again: {'PASS' if check.passed else 'FAIL'}, margin {check.margin:.4f}")
+    return 0 if check.passed else 1
+
+
 def add_move_flags(p: argparse.ArgumentParser) -> None:
     """The flags of a built-in move or a CSV (``size`` and ``plan``)."""
     p.add_argument(
@@ -150,3 +188,21 @@ def register(msub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--plot", metavar="FILE", help="torque-speed demand per axis (PNG)")
     p.set_defaults(func=_cmd_size)
+
+    p = msub.add_parser("plan", help="the fastest timing of a path under every actuator's limits")
+    p.add_argument("machine", metavar="MACHINE.toml", help="the machine file")
+    add_move_flags(p)
+    p.add_argument(
+        "--limits",
+        choices=("all", "drive"),
+        default="all",
+        help="all: drives and the file's joint speed/acceleration (default); drive",
+    )
+    p.add_argument(
+        "--grid",
+        type=number(10, 100_000, integer=True),
+        default=200,
+        help="grid points along the path (200)",
+    )
+    p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    p.set_defaults(func=_cmd_plan)

@@ -1,0 +1,67 @@
+"""Any-machine benchmark (issue 24): sizing and planning on the chain engine, with its floor.
+
+Prints, from one run (medians of a few repeats, one thread; the machine is shared,
+so compare ratios): sizing a 1000-sample move of the hexapod (goal <= 100 ms)
+next to the bare chain IK of the same 1000 poses (each from the last: the
+floor the Python chain engine sets); a 200-point plan of the delta's helix and
+the hexapod's line (goal <= 100 ms) next to the IK of its 200 grid poses.
+
+    python benchmarks/machine.py
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import _bench  # first: it pins BLAS to one thread before numpy loads
+import numpy as np
+
+from pm_pin.machine.engines import ChainEngine
+from pm_pin.machine.model import Machine
+from pm_pin.machine.moves import path_from_word
+from pm_pin.machine.size import size_machine
+from pm_pin.planning.machine_topp import plan_machine
+
+ROOT = Path(__file__).resolve().parents[1] / "machines"
+
+
+def _median(f, repeats: int = 3) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def _ik_floor(m: Machine, poses) -> float:  # type: ignore[no-untyped-def]
+    return _median(lambda: ChainEngine(m).ik_poses(poses.position, poses.R))
+
+
+def main() -> None:
+    _ = _bench
+    hexa = Machine.load(ROOT / "hexapod" / "hexapod.toml")
+    p0, R0 = hexa.task_to_pose(hexa.home_task)
+    traj = path_from_word("line", hexa.task, p0, R0).timed(1.0, 1000)
+    t_size = _median(lambda: size_machine(hexa, traj))
+    floor = _ik_floor(hexa, traj.poses)
+    print(
+        f"hexapod: sizing 1000 samples {t_size * 1e3:.0f} ms (goal 100); bare chain IK of "
+        f"the same poses {floor * 1e3:.0f} ms ({t_size / floor:.2f} x)"
+    )
+    for name, word in (("kossel_delta", "helix"), ("hexapod", "line")):
+        m = Machine.load(ROOT / name / f"{name}.toml")
+        p0, R0 = m.task_to_pose(m.home_task)
+        path = path_from_word(word, m.task, p0, R0)
+        t_plan = _median(lambda m=m, path=path: plan_machine(m, path, grid=200))
+        pp = path.evaluate(np.linspace(0.0, 1.0, 200))
+        floor = _median(lambda m=m, pp=pp: ChainEngine(m).ik_poses(pp.position, pp.R))
+        print(
+            f"{name}: 200-point plan of the {word} {t_plan * 1e3:.0f} ms (goal 100); bare "
+            f"chain IK of its grid {floor * 1e3:.0f} ms ({t_plan / floor:.2f} x)"
+        )
+
+
+if __name__ == "__main__":
+    main()

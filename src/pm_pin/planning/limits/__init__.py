@@ -1,0 +1,26 @@
+"""The limits of a plan for any machine, one class each (:mod:`pm_pin.planning.limits.base`).
+
+- :class:`~pm_pin.planning.limits.torque.Torque`: motor torque under the pull-out curve;
+- :class:`~pm_pin.planning.limits.step_rate.StepRate`: the step generator's rate;
+- :class:`~pm_pin.planning.limits.joint_speed.JointSpeed`: the machine file's joint speed;
+- :class:`~pm_pin.planning.limits.acceleration.Acceleration`: joint or step generator
+  acceleration.
+"""
+
+from pm_pin.planning.limits.acceleration import Acceleration
+from pm_pin.planning.limits.base import AxisPath, Limit, LimitContext, Relinearisation, RowBlock
+from pm_pin.planning.limits.joint_speed import JointSpeed
+from pm_pin.planning.limits.step_rate import StepRate
+from pm_pin.planning.limits.torque import Torque
+
+__all__ = [
+    "Acceleration",
+    "AxisPath",
+    "JointSpeed",
+    "Limit",
+    "LimitContext",
+    "Relinearisation",
+    "RowBlock",
+    "StepRate",
+    "Torque",
+]

@@ -1,0 +1,85 @@
+"""Time-optimal plans of any machine, checked by sizing them again (another code path).
+
+The plan meets its binding drive limit as tightly as its guard allows, so sizing
+the planned motion gives a margin of 1 / (1 - guard) = 1.002 (to 1 %), and the
+same motion 10 % faster fails.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pm_pin.machine.model import Machine
+from pm_pin.machine.moves import TaskTrajectory, path_from_word
+from pm_pin.machine.size import size_machine
+from pm_pin.planning.limits import JointSpeed
+from pm_pin.planning.machine_topp import MachinePlan, plan_machine
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = [("kossel_delta", "helix"), ("five_bar", "circle"), ("hexapod", "line")]
+
+
+@cache
+def machine(name: str) -> Machine:
+    return Machine.load(ROOT / "machines" / name / f"{name}.toml")
+
+
+@cache
+def plan(name: str, word: str, limits: str) -> MachinePlan:
+    m = machine(name)
+    p0, R0 = m.task_to_pose(m.home_task)
+    return plan_machine(m, path_from_word(word, m.task, p0, R0), grid=120, limits=limits)  # type: ignore[arg-type]
+
+
+def _faster(traj: TaskTrajectory, k: float) -> TaskTrajectory:
+    P = traj.poses
+    from pm_pin.machine.protocol import PoseMotion
+
+    poses = PoseMotion(
+        P.position, P.R, P.velocity * k, P.omega * k, P.acceleration * k**2, P.omega_dot * k**2
+    )
+    return TaskTrajectory(traj.t / k, poses, traj.name)
+
+
+@pytest.mark.parametrize(("name", "word"), CASES)
+def test_a_drive_only_plan_sizes_at_its_guard_and_fails_faster(name: str, word: str) -> None:
+    pl = plan(name, word, "drive")
+    traj = pl.trajectory(1501)
+    rep = size_machine(machine(name), traj)
+    assert rep.passed
+    assert 1.0 <= rep.margin <= 1.01, rep.margin
+    assert not size_machine(machine(name), _faster(traj, 1.1)).passed
+
+
+@pytest.mark.parametrize(("name", "word"), CASES)
+def test_the_joint_limits_hold_and_slow_the_plan(name: str, word: str) -> None:
+    m = machine(name)
+    fast, slow = plan(name, word, "drive"), plan(name, word, "all")
+    assert slow.duration >= fast.duration
+    traj = slow.trajectory(1501)
+    from pm_pin.machine.engines import ChainEngine
+
+    mo = ChainEngine(m).motion(traj.poses)
+    assert np.max(np.abs(mo.rate) / m.limits.max_velocity) <= 1.0 + 1e-3
+    assert np.max(np.abs(mo.acceleration) / m.limits.max_acceleration) <= 1.0 + 2e-2
+    assert size_machine(m, traj).passed
+
+
+def test_adding_a_limit_is_adding_one_object() -> None:
+    """A tighter joint speed on every axis: the plan runs at it (its peak rate is the cap)."""
+    m = machine("kossel_delta")
+    p0, R0 = m.task_to_pose(m.home_task)
+    path = path_from_word("line", m.task, p0, R0, delta=[0.0, 0.0, 0.05])
+    free = plan_machine(m, path, grid=80, limits="drive")
+    pl = plan_machine(
+        m, path, grid=80, limits="drive", extra_limits=(JointSpeed(np.full(3, 0.02)),)
+    )
+    assert np.max(np.abs(free.axes.velocity(free.x))) > 0.05  # the drive alone runs faster
+    rate = np.abs(pl.axes.velocity(pl.x))
+    assert np.max(rate) == pytest.approx(0.02 * (1 - 0.002), rel=1e-6)
+    # a pure Z line moves every carriage alike by the line's length: 50 mm at <= 20 mm/s
+    assert pl.duration > 0.05 / 0.02
