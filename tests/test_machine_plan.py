@@ -83,3 +83,32 @@ def test_adding_a_limit_is_adding_one_object() -> None:
     assert np.max(rate) == pytest.approx(0.02 * (1 - 0.002), rel=1e-6)
     # a pure Z line moves every carriage alike by the line's length: 50 mm at <= 20 mm/s
     assert pl.duration > 0.05 / 0.02
+
+
+@pytest.mark.parametrize("limits", ["drive", "all"])
+def test_the_paper_plan_through_the_machine_planner_is_todays_plan(limits: str) -> None:
+    """plan_machine on the paper's machine (closed form and chain engine) against time_optimal.
+
+    time_optimal builds its rows in planning/constraints.py from the paper's drive;
+    plan_machine builds them from the machine file's drives, one Limit class each.
+    On the same grid the timings agree (a 0.2 % gap seen earlier was a 200-point
+    grid against pm-pin plan's 400: the discretisation, not the limits).
+    """
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.planning.path import path_from_spec
+    from pm_pin.planning.topp import time_optimal
+    from pm_pin.psus.mechanism import Mechanism
+
+    mech = Mechanism()
+    today = time_optimal(mech, path_from_spec("paper-xyz", 10.0, "so3"), limits=limits, grid=200)
+    m = machine("psus_paper")
+    p0, R0 = m.task_to_pose(m.home_task)
+    path = path_from_word("paper-xyz", m.task, p0, R0)
+    for eng in (PaperEngine(mech), None):
+        pl = plan_machine(m, path, grid=200, limits=limits, engine=eng)  # type: ignore[arg-type]
+        assert pl.duration == pytest.approx(today.optimal.duration, rel=1e-9)
+        np.testing.assert_allclose(pl.x, today.x, rtol=1e-9, atol=1e-9 * today.x.max())
+    # the grid matters at this level: with the drive alone 400 points are 0.17 % faster
+    finer = time_optimal(mech, path_from_spec("paper-xyz", 10.0, "so3"), limits=limits, grid=400)
+    gain = 1.0 - finer.optimal.duration / today.optimal.duration
+    assert (gain > 1e-3) if limits == "drive" else (0.0 < gain < 1e-3)

@@ -5,7 +5,8 @@
 (u, x) = (s'', s'^2) per grid point (:mod:`pm_pin.planning.constraints`),
 and hands them to the reachability-analysis solver of the ``toppra`` package
 (Pham and Pham, "A new approach to time-optimal path parameterization based
-on reachability analysis", IEEE T-RO 2018), with its seidel LP solver.
+on reachability analysis", IEEE T-RO 2018), with its seidel LP solver,
+through the adapter every planner shares (:mod:`pm_pin.planning.toppra_adapter`).
 
 Discretisation: each grid segment has a constant s''; the rows of both its end
 points are imposed on it (x_k+1 = x_k + 2 ds u_k; toppra calls this the
@@ -29,10 +30,7 @@ the pull-out curve itself and no back-off).
 
 from __future__ import annotations
 
-import contextlib
-import logging
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -63,6 +61,7 @@ from pm_pin.planning.feasibility import (
 )
 from pm_pin.planning.path import OrientationPath
 from pm_pin.planning.timing import TimedPath, from_grid
+from pm_pin.planning.toppra_adapter import solve_grid
 from pm_pin.trajectory import OrientationTrajectory
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -216,52 +215,6 @@ class Plan:
         }
 
 
-@contextlib.contextmanager
-def _quiet_toppra() -> Iterator[None]:
-    log = logging.getLogger("toppra")
-    level = log.level
-    log.setLevel(logging.ERROR)
-    try:
-        yield
-    finally:
-        log.setLevel(level)
-
-
-def _solver_rows(rows: Rows, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Active rows only, padded to one width; then each segment also gets its end's rows."""
-    act = rows.active
-    order = np.argsort(~act, axis=1, kind="stable")
-    count = act.sum(axis=1)
-    m = int(count.max())
-    idx = order[:, :m]
-    idx = np.where(np.arange(m)[None, :] < count[:, None], idx, idx[:, :1])
-    a = np.take_along_axis(rows.a, idx, axis=1)
-    b = np.take_along_axis(rows.b, idx, axis=1)
-    c = np.take_along_axis(rows.c, idx, axis=1)
-    # a row with no u and no x (a slider at rest with no force) is a constant: the seidel
-    # solver cannot take it; it holds (c <= 0 was checked), so replace it by -x - 1 <= 0
-    flat = (np.abs(a) + np.abs(b)) < 1e-14
-    a = np.where(flat, 0.0, a)
-    b = np.where(flat, -1.0, b)
-    c = np.where(flat, -1.0, c)
-    ds = np.diff(s)[:, None]
-    a2 = np.concatenate([a, np.concatenate([a[1:] + 2.0 * ds * b[1:], a[-1:]])], axis=1)
-    b2 = np.concatenate([b, np.concatenate([b[1:], b[-1:]])], axis=1)
-    c2 = np.concatenate([c, np.concatenate([c[1:], c[-1:]])], axis=1)
-    return a2, b2, c2
-
-
-class _GridPath:
-    """What toppra needs of a path when the grid and the rows are given: its interval."""
-
-    def __init__(self, s: FloatArray) -> None:
-        self.path_interval = np.array([s[0], s[-1]], dtype=float)
-        self.dof = 1
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:  # pragma: no cover
-        raise NotImplementedError("the planner's grid path is not evaluated by toppra")
-
-
 def _solve_rows(
     pd: PathDynamics, lim: PlanLimits, s: FloatArray, **kw: Any
 ) -> tuple[FloatArray | None, FloatArray, Rows]:
@@ -275,41 +228,13 @@ def _solve_rows(
     rest[[0, -1]] = True
     while True:
         rows = _ensure_rest_feasible(pd, lim, build_rows(pd, lim, at_rest=rest, **kw), rest)
-        x, upper = _solve(rows, s)
+        x, upper = solve_grid(rows, s)
         if x is None:
             return None, upper, rows
         stops = (x <= 1e-12 * max(float(np.max(x)), 1e-300)) & ~rest
         if not np.any(stops):
             return x, upper, rows
         rest |= stops
-
-
-def _solve(rows: Rows, s: FloatArray) -> tuple[FloatArray | None, FloatArray]:
-    """x = s'^2 at the grid points (None if infeasible), and the controllable x upper bounds."""
-    import toppra.algorithm as algo
-    from toppra.constraint import DiscretizationType, LinearConstraint
-
-    a, b, c = _solver_rows(rows, s)
-    m = a.shape[1]
-    xbound = np.column_stack([np.zeros(len(s)), rows.x_cap])
-
-    class _Rows(LinearConstraint):  # type: ignore[misc]
-        def __init__(self) -> None:
-            super().__init__()
-            self.identical = True
-            self.set_discretization_type(DiscretizationType.Collocation)
-
-        def compute_constraint_params(self, path: Any, gridpoints: Any, *args: Any, **kw: Any):  # type: ignore[no-untyped-def]
-            # toppra's order: a, b, c, F, g, ubound, xbound
-            return a, b, c, np.eye(m), np.zeros(m), None, xbound
-
-    with _quiet_toppra():
-        inst = algo.TOPPRA([_Rows()], _GridPath(s), gridpoints=s, solver_wrapper="seidel")
-        _, sd, _, K = inst.compute_parameterization(0.0, 0.0, return_data=True)
-    upper = np.asarray(K, dtype=float)[:, 1] if K is not None else np.full(len(s), np.nan)
-    if sd is None or inst.problem_data.return_code.name != "Ok":
-        return None, upper
-    return np.maximum(np.asarray(sd, dtype=float), 0.0) ** 2, upper
 
 
 def _duration(s: FloatArray, x: FloatArray) -> float:
@@ -403,7 +328,7 @@ def time_optimal(
 
     # first guess of the speeds: the holding torque at every speed (too optimistic, not kept)
     cw = 2.0 * math.pi * np.abs(pd.d1) / lim.drive.screw.lead
-    guess, _ = _solve(build_rows(pd, lim, outer=True), s)
+    guess, _ = solve_grid(build_rows(pd, lim, outer=True), s)
     speed0 = None if guess is None else cw * np.sqrt(guess)[:, None]
     x, upper, rows = _solve_rows(pd, lim, s, speed_hi=speed0)
     if x is None and speed0 is not None:
