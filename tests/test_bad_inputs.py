@@ -733,6 +733,24 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "actuator carriage1 at",
     ),
     (
+        "machine-workspace-over-the-time-budget",  # estimated first, refused with the flag
+        ["machine", "workspace", FIVE_BAR, "--step-mm", "0.5", "--max-time-s", "1"],
+        2,
+        "raise --max-time-s to run it anyway",
+    ),
+    (
+        "machine-workspace-level-nan",
+        ["machine", "workspace", DELTA, "--levels-mm", "0", "nan"],
+        2,
+        "--levels-mm",
+    ),
+    (
+        "machine-workspace-plot-folder-missing",
+        ["machine", "workspace", FIVE_BAR, "--plot", "{tmp}/nope/map.png"],
+        2,
+        "--plot",
+    ),
+    (
         "study-out-exists",  # the command line's words (--resume), not the API's (resume=True)
         ["study", "run", str(STUDIES / "drive_and_rod.toml"), "--out", "{tmp}", "--workers", "0"],
         2,

@@ -316,6 +316,7 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     e.add_argument("file", metavar="FILE", help="the MJCF file to write")
     e.set_defaults(func=_cmd_export_mjcf)
 
-    from pm_pin.cli import machine_motion
+    from pm_pin.cli import machine_motion, machine_workspace
 
     machine_motion.register(msub)
+    machine_workspace.register(msub)

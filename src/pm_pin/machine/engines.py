@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 
 from pm_pin.chain.dynamics import ChainDynamics
 from pm_pin.errors import ConvergenceError
@@ -232,6 +233,68 @@ class ChainEngine:
     def effective_inertia(self) -> FloatArray:
         """diag(V^T M V) at home [kg] or [kg m^2] (payload included)."""
         return self.dynamics.effective_inertia(self.cm.q_home)
+
+    # ------------------------------------------------------------ one pose (the workspace)
+    def solve_pose(
+        self, position: FloatArray, R: FloatArray, guess: FloatArray, max_iter: int = 20
+    ) -> FloatArray | None:
+        """Full q (nq,) of one pose by Newton from ``guess`` (a neighbour's q), or None.
+
+        No continuation and no working-mode check (the workspace maps a grid, each
+        point from a solved neighbour one step away, and classifies the mode itself
+        from :meth:`pose_measures`); ``max_iter`` Newton steps at most.
+        """
+        cm, m = self.cm, self.machine
+        p = m._rest_position.copy()
+        p[self._pos_rows] = np.asarray(position, float)[self._pos_rows]
+        goal = cm.pose_task(
+            m.tool_frame,
+            p if self._pos_rows else None,
+            np.asarray(R, float) if self._rotation else None,
+            check=False,
+        )
+        try:
+            return cm.solve(np.array(guess), None, 1e-12, max_iter, "workspace IK", goal)[0]
+        except ConvergenceError:
+            return None
+
+    def pose_measures(
+        self, q: FloatArray, columns: list[int]
+    ) -> tuple[FloatArray, float, float, int, int, float]:
+        """At a solved q: machine values (na,) [m or rad], cond [G; J] (type I), cond G_p
+        (type II), sign det G_p, sign det [G; J] (the working mode), and 1 / cond of the
+        actuation Jacobian's task ``columns`` (0 where singular; dimensionless when the
+        columns share a unit)."""
+        A, G = self._system(q)
+        Gp = G[self._rows][:, self.cm.idx_passive]
+        k1, k2 = _cond(A), _cond(Gp)
+        square = A.shape[0] == A.shape[1]
+        s2 = int(np.sign(np.linalg.det(Gp))) if Gp.shape[0] == Gp.shape[1] else 0
+        s1 = int(np.sign(np.linalg.det(A))) if square else 0
+        inv = 0.0
+        if math.isfinite(k1):
+            nc = len(self._rows)
+            rhs = np.zeros((A.shape[0], len(columns)))
+            rhs[nc + np.asarray(columns), np.arange(len(columns))] = 1.0
+            X = np.linalg.solve(A, rhs) if square else np.linalg.lstsq(A, rhs, rcond=None)[0]
+            sv = np.linalg.svd(X[self.cm.idx_actuated], compute_uv=False)
+            inv = float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
+        qa = q[self.cm._idx_actuated_q] + self.machine._offset
+        return qa, k1, k2, s2, s1, inv
+
+    def passive_limits(self) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
+        """q indices of the passive 1-coordinate joints with finite URDF limits, and the limits."""
+        md = self.cm.model
+        act = set(int(i) for i in self.cm._idx_actuated_q)
+        idx = []
+        for j in range(1, md.njoints):
+            jm = md.joints[j]
+            if jm.nq == 1 and jm.idx_q not in act:
+                lo, hi = md.lowerPositionLimit[jm.idx_q], md.upperPositionLimit[jm.idx_q]
+                if np.isfinite(lo) and np.isfinite(hi) and hi > lo:
+                    idx.append(jm.idx_q)
+        ii = np.asarray(idx, dtype=np.intp)
+        return ii, md.lowerPositionLimit[ii].copy(), md.upperPositionLimit[ii].copy()
 
 
 class PaperEngine:

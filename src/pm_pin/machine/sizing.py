@@ -54,9 +54,7 @@ def size_drive(
     def sized(motion: OrientationTrajectory) -> SizingReport:
         z = np.zeros(np.shape(motion.omega))
         mo = eng.motion(PoseMotion(z, motion.R, z, motion.omega, z, motion.omega_dot))
-        prof = ForceProfile(
-            motion.t, mo.effort, mo.position, mo.rate, mo.acceleration, motion.name
-        )
+        prof = ForceProfile(motion.t, mo.effort, mo.position, mo.rate, mo.acceleration, motion.name)
         return size_profile(prof, drive, m_eff, payload)
 
     after = sized(traj)

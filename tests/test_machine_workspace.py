@@ -1,0 +1,173 @@
+"""The workspace of any machine against closed forms written from the machines' parameters.
+
+- delta: a carriage's height is j_i = Z + sqrt(L^2 - |R e_i - (X, Y)|^2) (lineardeltakins),
+  reachable where every rod reaches (|R e_i - (X, Y)| <= L) and every j_i is in its range;
+- five-bar: the effector is reachable where it lies in both annuli b - a <= |p - M_i| <= a + b
+  and each proximal angle (elbows outwards) is in its range;
+- the paper's 3-PSU/S: the chain engine on its machine file against the closed-form
+  evaluator behind ``pm-pin workspace`` (rod reach and rails).
+
+Points within one grid step of the oracle's boundary are not compared (either answer
+is right at the grid's resolution); everywhere else the classes must agree.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pm_pin.machine import workspace as ws
+from pm_pin.machine.engines import ChainEngine, PaperEngine
+from pm_pin.machine.model import Machine
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@cache
+def engine(name: str) -> ChainEngine:
+    return ChainEngine(Machine.load(ROOT / "machines" / name / f"{name}.toml"))
+
+
+def _interior(oracle: np.ndarray) -> np.ndarray:
+    """Points whose 8 neighbours have the oracle's class too (edges of the grid excluded)."""
+    same = np.zeros_like(oracle, dtype=bool)
+    same[1:-1, 1:-1] = True
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            sh = np.roll(np.roll(oracle, di, axis=0), dj, axis=1)
+            same &= sh == oracle
+    return same
+
+
+def _compare(m: ws.SliceMap, oracle: np.ndarray, compared: float = 0.7) -> None:
+    ok = m.cause == ws.Cause.OK
+    inner = _interior(oracle)
+    assert inner.sum() > compared * oracle.size
+    bad = inner & (ok != oracle)
+    where = [(m.slice.u[j], m.slice.v[i], m.cause[i, j]) for i, j in np.argwhere(bad)]
+    assert not np.any(bad), where[:5]
+    # the areas on the same grid: only boundary points may differ
+    assert abs(m.area - oracle.sum() * m.cell) <= (~inner).sum() * m.cell
+
+
+def delta_oracle(eng: ChainEngine, X: np.ndarray, Y: np.ndarray, Z: float) -> np.ndarray:
+    R, L = 0.120, 0.250  # machines/generate.py KOSSEL
+    ok = np.ones(X.shape, dtype=bool)
+    for i, deg in enumerate((90.0, 210.0, 330.0)):
+        e = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+        d2 = (R * e[0] - X) ** 2 + (R * e[1] - Y) ** 2
+        j = Z + np.sqrt(np.maximum(L * L - d2, 0.0))
+        ok &= (d2 <= L * L) & (j >= eng.lower[i]) & (j <= eng.upper[i])
+    return ok
+
+
+@pytest.mark.parametrize("z_mm", [-60.0, 0.0, 80.0])
+def test_the_delta_reaches_the_xy_region_of_its_closed_form(z_mm: float) -> None:
+    eng = engine("kossel_delta")
+    sl = ws.default_slices(eng, span=0.16, step=0.008, levels=(z_mm * 1e-3,))[0]
+    m = ws.map_slice(eng, sl)
+    V, U = np.meshgrid(sl.v, sl.u, indexing="ij")
+    _compare(m, delta_oracle(eng, U, V, z_mm * 1e-3))
+    # the limiting causes are those of the closed form: rods that cannot reach, and rails
+    assert set(np.unique(m.boundary_cause[m.boundary])) <= {
+        ws.Cause.NO_ASSEMBLY,
+        ws.Cause.ACTUATOR_RANGE,
+    }
+
+
+def test_the_delta_area_converges_to_the_closed_forms() -> None:
+    """The map's area at 8 mm against the closed form's area at 0.5 mm (3 %)."""
+    eng = engine("kossel_delta")
+    sl = ws.default_slices(eng, span=0.16, step=0.008, levels=(0.0,))[0]
+    m = ws.map_slice(eng, sl)
+    g = np.arange(-0.16, 0.16 + 1e-9, 0.0005)
+    Xf, Yf = np.meshgrid(g, g)
+    fine = delta_oracle(eng, Xf, Yf, 0.0).sum() * 0.0005**2
+    assert m.area == pytest.approx(fine, rel=0.03)
+
+
+def five_bar_oracle(eng: ChainEngine, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Annuli, motor ranges, and the assembly mode of home: the distal links E_i -> P turn
+    the same way as at home (their cross product keeps its sign; zero is type II)."""
+    s, a, b = 0.120, 0.150, 0.200  # machines/generate.py FIVE_BAR
+    ok = np.ones(X.shape, dtype=bool)
+    elbows = []
+    for i, (mx, side) in enumerate(((-s / 2, 1.0), (s / 2, -1.0))):
+        dx, dy = X - mx, Y
+        d = np.hypot(dx, dy)
+        ok &= (d >= b - a) & (d <= a + b)
+        x = (a * a - b * b + d * d) / (2 * d)
+        h = np.sqrt(np.maximum(a * a - x * x, 0.0))
+        ex, ey = x * dx / d - side * h * dy / d, x * dy / d + side * h * dx / d
+        th = np.arctan2(ey, ex)
+        th = eng.lower[i] + np.mod(th - eng.lower[i], 2 * math.pi)
+        ok &= th <= eng.upper[i]
+        elbows.append((mx + ex, ey))
+    (x1, y1), (x2, y2) = elbows
+    cross = (X - x1) * (Y - y2) - (Y - y1) * (X - x2)
+    return ok & (cross * _home_cross() > 0)
+
+
+def _home_cross() -> float:
+    """The same cross product at home (0, 220 mm), elbows outwards."""
+    s, a, b, P = 0.120, 0.150, 0.200, np.array([0.0, 0.220])
+    E = []
+    for mx, side in ((-s / 2, 1.0), (s / 2, -1.0)):
+        dv = P - np.array([mx, 0.0])
+        d = float(np.hypot(*dv))
+        x = (a * a - b * b + d * d) / (2 * d)
+        h = math.sqrt(a * a - x * x)
+        u = dv / d
+        E.append(np.array([mx, 0.0]) + x * u + side * h * np.array([-u[1], u[0]]))
+    r1, r2 = P - E[0], P - E[1]
+    return float(r1[0] * r2[1] - r1[1] * r2[0])
+
+
+def test_the_five_bar_reaches_its_annuli_within_its_motor_ranges() -> None:
+    eng = engine("five_bar")
+    sl = ws.default_slices(eng, span=0.2, step=0.008)[0]
+    m = ws.map_slice(eng, sl)
+    V, U = np.meshgrid(sl.v, sl.u, indexing="ij")
+    oracle = five_bar_oracle(eng, U, V)
+    _compare(m, oracle)
+    # without the motor ranges the region is the annuli's intersection: wider
+    s, a, b = 0.120, 0.150, 0.200
+    d1, d2 = np.hypot(U + s / 2, V), np.hypot(U - s / 2, V)
+    annuli = (d1 >= b - a) & (d1 <= a + b) & (d2 >= b - a) & (d2 <= a + b)
+    assert oracle.sum() < annuli.sum()
+    assert np.any(m.cause == ws.Cause.ACTUATOR_RANGE)
+
+
+def test_the_papers_chain_agrees_with_its_closed_form_evaluator() -> None:
+    """ChainEngine on psus_paper.toml against pm-pin workspace's LimitEvaluator (reach, rails)."""
+    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.workspace import LimitEvaluator, WorkspaceLimits
+
+    eng = engine("psus_paper")
+    sl = ws.default_slices(eng, span_angle=math.radians(44.0), step_angle=math.radians(3.0))[0]
+    m = ws.map_slice(eng, sl, max_condition=1e12)
+    _, R = ws.task_poses(eng, ws._slice_task(eng, sl).reshape(-1, 3))
+    ev = LimitEvaluator(Mechanism(), WorkspaceLimits.unlimited())
+    oracle = (ev.evaluate(R).reason == 0).reshape(m.cause.shape)
+    assert 0.2 < oracle.mean() < 0.9
+    _compare(m, oracle, compared=0.6)
+    # the closed-form engine through the same slice: the same classes where both apply
+    paper = ws.map_slice(PaperEngine(Mechanism()), sl, 1e12, WorkspaceLimits.unlimited())
+    inner = _interior(oracle)
+    assert np.array_equal((paper.cause == 0)[inner], oracle[inner])
+    assert np.allclose(paper.actuated[oracle], m.actuated[oracle], atol=1e-9)
+
+
+def test_a_map_over_its_time_budget_is_refused_with_the_estimate() -> None:
+    from pm_pin.errors import InvalidArgument
+
+    eng = engine("five_bar")
+    sl = ws.default_slices(eng, span=0.2, step=0.001)
+    est = ws.estimate(eng, sl)
+    assert est.n_points == 401 * 401
+    with pytest.raises(InvalidArgument, match=r"max_time_s.*task points"):
+        ws.map_workspace(eng, sl, max_time_s=est.seconds / 10)
