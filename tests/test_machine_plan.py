@@ -112,3 +112,51 @@ def test_the_paper_plan_through_the_machine_planner_is_todays_plan(limits: str) 
     finer = time_optimal(mech, path_from_spec("paper-xyz", 10.0, "so3"), limits=limits, grid=400)
     gain = 1.0 - finer.optimal.duration / today.optimal.duration
     assert (gain > 1e-3) if limits == "drive" else (0.0 < gain < 1e-3)
+
+
+def test_a_machine_plan_as_gcode_runs_the_path_in_the_plans_time(tmp_path: Path) -> None:
+    """The program read back: it starts at home, ends at home + the line, in the task letters,
+    and its inverse-time feeds add up to the plan's duration."""
+    import math
+    import re
+
+    from pm_pin.cli import main
+    from pm_pin.export.gcode import machine_gcode_program
+
+    m = machine("kossel_delta")
+    p0, R0 = m.task_to_pose(m.home_task)
+    path = path_from_word("line", m.task, p0, R0, delta=[0.01, -0.02, 0.03])
+    line = plan_machine(m, path, grid=60, limits="drive")
+    text = machine_gcode_program(line, m, 0.01)
+    moves = [ln for ln in text.splitlines() if ln.startswith(("G0 ", "G1 "))]
+    xyz = np.array([[float(v) for v in re.findall(r"[XYZ](-?[\d.]+)", ln)] for ln in moves])
+    feeds = np.array([float(re.search(r"F([\d.]+)", ln).group(1)) for ln in moves[1:]])  # type: ignore[union-attr]
+    home_mm = np.asarray(m.home_task) * 1e3
+    np.testing.assert_allclose(xyz[0], home_mm, atol=1e-6)
+    np.testing.assert_allclose(xyz[-1], home_mm + np.array([10.0, -20.0, 30.0]), atol=1e-6)
+    assert len(feeds) == math.ceil(line.duration / 0.01 - 1e-9)
+    assert np.sum(60.0 / feeds) == pytest.approx(line.duration, rel=1e-6)
+    # along a line every point is start + k (end - start), k rising from 0 to 1
+    k = (xyz - home_mm) @ np.array([10.0, -20.0, 30.0]) / 1400.0
+    np.testing.assert_allclose(xyz - home_mm, np.outer(k, [10.0, -20.0, 30.0]), atol=1e-5)
+    assert np.all(np.diff(k) >= -1e-9)
+    # the command line writes the same program
+    out = tmp_path / "line.ngc"
+    argv = [
+        "machine",
+        "plan",
+        str(ROOT / "machines/kossel_delta/kossel_delta.toml"),
+        "--limits",
+        "drive",
+        "--grid",
+        "60",
+        "--delta-mm",
+        "10",
+        "-20",
+        "30",
+        "--gcode",
+        str(out),
+        "--json",
+    ]
+    assert main(argv) == 0
+    assert out.read_text().splitlines()[1:] == text.splitlines()[1:]

@@ -99,6 +99,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from pm_pin.machine.size import size_machine
     from pm_pin.planning.machine_topp import plan_machine
 
+    if args.gcode:
+        output_file(args.gcode, "--gcode")
     m = Machine.load(args.machine)
     if os.path.isfile(args.trajectory):
         raise UsageError("--trajectory: machine plan takes a built-in path (a CSV path: not yet)")
@@ -112,6 +114,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     out = plan.summary()
     out["size_margin"] = check.margin
     out["size_passed"] = check.passed
+    if args.gcode:
+        from pm_pin._io import atomic_write_text
+        from pm_pin.export.gcode import machine_gcode_program
+
+        atomic_write_text(args.gcode, machine_gcode_program(plan, m, args.segment_ms * 1e-3))
+        sys.stderr.write(f"pm-pin machine plan: wrote {args.gcode} (G-code, G93 timed G1)\n")
     if args.json:
         print(json.dumps(out))
     else:
@@ -205,4 +213,15 @@ def register(msub: argparse._SubParsersAction[Parser]) -> None:
         help="grid points along the path (200)",
     )
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    p.add_argument(
+        "--gcode",
+        metavar="FILE",
+        help="LinuxCNC program in the machine's task letters: timed G1 segments in G93",
+    )
+    p.add_argument(
+        "--segment-ms",
+        type=number(1.0, 1000.0),
+        default=10.0,
+        help="G-code segment time [ms] (10)",
+    )
     p.set_defaults(func=_cmd_plan)

@@ -40,6 +40,8 @@ from pm_pin.export.linuxcnc import MachineLimits
 from pm_pin.rotations import euler_xyz
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.model import Machine
+    from pm_pin.planning.machine_topp import MachinePlan
     from pm_pin.planning.timing import TimedPath
     from pm_pin.psus.mechanism import Mechanism
 
@@ -341,3 +343,51 @@ def limits_for_plan(
         axis_max_velocity=max(limits.axis_max_velocity, k * v_need),
         axis_max_acceleration=max(limits.axis_max_acceleration, k * a_need, a_blend),
     )
+
+
+def machine_gcode_program(
+    plan: MachinePlan,
+    machine: Machine,
+    segment_s: float = DEFAULT_SEGMENT_S,
+    title: str | None = None,
+) -> str:
+    """A machine plan as G-code in the machine's task letters, the format of :func:`gcode_program`.
+
+    ``G0`` to the start, then ``G1`` segments of ``segment_s`` [s] (rounded to fit the
+    plan) in ``G93`` inverse time; X Y Z in mm, A B C in deg (R = Rz(C) Ry(B) Rx(A),
+    unwrapped along the path), each segment ending on the plan's pose at its time.
+    """
+    dt = validate.positive(segment_s, "segment_s", "s")
+    n = max(1, math.ceil(plan.duration / dt - 1e-9))
+    t = np.linspace(0.0, plan.duration, n + 1)
+    s = np.clip(plan.state(t)[0], 0.0, 1.0)
+    pp = plan.path.evaluate(s)
+    task = np.stack([machine.pose_to_task(p, R) for p, R in zip(pp.position, pp.R, strict=True)])
+    units = machine.task_units()
+    rot = [u == "deg" for u in units]
+    if any(rot):
+        task[:, rot] = np.unwrap(task[:, rot], axis=0)
+    shown = np.where(rot, np.degrees(task), task * 1e3)
+    steps = np.diff(t)
+    letters = machine.task
+
+    def words(v: FloatArray) -> str:
+        a = np.round(v, 6) + 0.0
+        return " ".join(f"{k}{x:.6f}" for k, x in zip(letters, a, strict=True))
+
+    head = title or f"pm_pin machine plan {machine.name}: {plan.path.name}"
+    unit_text = ", ".join(f"{k} in {u}" for k, u in zip(letters, units, strict=True))
+    lines = [
+        f"({_comment(head)})",
+        f"(duration {plan.duration:.6f} s in {len(steps)} segments of {steps[0] * 1e3:.3f} ms; "
+        f"{unit_text})",
+        "(G93 inverse time: each F is 1 / the segment time in minutes)",
+        "G90 G94 G17",
+        "G64",
+        "G0 " + words(shown[0]),
+        "G93",
+    ]
+    for k in range(len(steps)):
+        lines.append(f"G1 {words(shown[k + 1])} F{60.0 / steps[k]:.6f}")
+    lines += ["G94", "M2", ""]
+    return "\n".join(lines)
