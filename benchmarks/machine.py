@@ -4,7 +4,10 @@ Prints, from one run (medians of a few repeats, one thread; the machine is share
 so compare ratios): sizing a 1000-sample move of the hexapod (goal <= 100 ms)
 next to the bare chain IK of the same 1000 poses (each from the last: the
 floor the Python chain engine sets); a 200-point plan of the delta's helix and
-the hexapod's line (goal <= 100 ms) next to the IK of its 200 grid poses.
+the hexapod's line (goal <= 100 ms) next to the IK of its 200 grid poses; a
+workspace map of ~10^5 task points (the delta's X-Y slice at home Z, 1 mm grid;
+goal <= 5 s) next to its Newton solves alone (the floor of the chain engine's
+map), and the paper's A-B slice of 10^5 points through the closed form.
 
     python benchmarks/machine.py
 """
@@ -63,5 +66,38 @@ def main() -> None:
         )
 
 
+def workspace() -> None:
+    """The 10^5-point maps (run once each: they are long on the chain engine)."""
+    import math
+
+    from pm_pin.machine import workspace as ws
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.psus.mechanism import Mechanism
+
+    delta = ChainEngine(Machine.load(ROOT / "kossel_delta" / "kossel_delta.toml"))
+    sl = ws.default_slices(delta, span=0.16, step=0.001, levels=(0.0,))[0]
+    t0 = time.perf_counter()
+    m = ws.map_slice(delta, sl)
+    t_map = time.perf_counter() - t0
+    # the floor: the same Newton solves from the same neighbours' solutions, nothing else
+    P, R = ws.task_poses(delta, ws._slice_task(delta, sl).reshape(-1, 3))
+    ok = (m.cause != ws.Cause.NO_ASSEMBLY).ravel()
+    q = np.asarray(delta.cm.q_home)
+    t0 = time.perf_counter()
+    for p, r in zip(P[ok], R[ok], strict=True):
+        sol = delta.solve_pose(p, r, q)
+        q = q if sol is None else sol
+    t_newton = time.perf_counter() - t0
+    print(
+        f"kossel_delta: workspace map of {sl.n_points} task points {t_map:.1f} s (goal 5); "
+        f"its {int(ok.sum())} solvable points' Newton solves alone {t_newton:.1f} s"
+    )
+    paper = PaperEngine(Mechanism())
+    sl = ws.default_slices(paper, span_angle=math.radians(40.0), step_angle=math.radians(0.253))[0]
+    t_p = _median(lambda: ws.map_slice(paper, sl, 100.0))
+    print(f"psus (closed form): workspace map of {sl.n_points} task points {t_p:.2f} s")
+
+
 if __name__ == "__main__":
     main()
+    workspace()
