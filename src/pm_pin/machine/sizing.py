@@ -42,14 +42,20 @@ def size_drive(
     1 % it warns (:func:`pm_pin.trajectory.check_rates`); ``None`` skips the
     check (for a caller that made it).
     """
+    from pm_pin.chain.dynamics import ForceProfile
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.machine.protocol import PoseMotion
+
     if max_rate_error is not None:
         check_rates(traj, max_rate_error)
-    dyn = mech.dynamics()
-    m_eff = dyn.effective_inertia(mech.pinocchio().q_home)
+    eng = PaperEngine(mech)  # the shared path: the same motion and efforts as any machine's
+    m_eff, payload = eng.effective_inertia(), eng.payload_kg
 
     def sized(motion: OrientationTrajectory) -> SizingReport:
-        prof = dyn.trajectory_forces(motion)
-        return size_profile(prof, drive, m_eff, mech.params.payload_mass)
+        z = np.zeros(np.shape(motion.omega))
+        mo = eng.motion(PoseMotion(z, motion.R, z, motion.omega, z, motion.omega_dot))
+        prof = ForceProfile(motion.t, mo.effort, mo.position, mo.rate, mo.acceleration, motion.name)
+        return size_profile(prof, drive, m_eff, payload)
 
     after = sized(traj)
     if traj.omega_dot_before is None:
