@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -35,7 +36,7 @@ from pm_pin import (
 )
 from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
-from pm_pin.drive import Drive
+from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.model import PsusModel
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
@@ -55,6 +56,7 @@ G_FAR = exp_so3([-0.877, -1.646, -2.034]) @ R_FAR
 #: The platform turning through the torsion singularity (-13.78 deg) at zero tilt.
 S_THROUGH = MECH.ik(rotation_z(np.radians([-10.0, -12.0, -14.0, -16.0])))
 COMMITTED = Path(__file__).resolve().parents[1] / "description"
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
 
 
 def _cm() -> Any:
@@ -257,16 +259,31 @@ NUMBERS: list[Case] = [
 # ------------------------------------------------------------------ 3. the wrong assembly mode
 MODES: list[Case] = [
     (
-        "fk-other-mode",
+        "fk-guess-off-rail",
         lambda: MECH.fk(MECH.ik(R_FAR), guess=G_FAR),
         AssemblyModeChange,
-        "det K + at the guess",
+        "guess would sit at",
     ),
     (
         "fk-batch-other-mode",
         lambda: MECH.fk(np.stack([MECH.ik(R_FAR)] * 2), np.stack([G_FAR] * 2)),
         AssemblyModeChange,
         "pose (0,)",
+    ),
+    (
+        # a guess at kappa_II = 190 (torsion -13.4 deg at zero tilt): the track from its
+        # own travels starts too near the type II singularity to name a mode, though
+        # plain Newton from it reaches home
+        "fk-guess-near-type2",
+        lambda: MECH.fk(S_HOME, rotation_z(np.radians(-13.4))),
+        AssemblyModeChange,
+        "at 0 % of the way from the guess's own travels",
+    ),
+    (
+        "fk-guess-unreachable",
+        lambda: MECH.fk(S_HOME, guess=rotation_xyz(math.pi, 0.0, 0.0)),
+        AssemblyModeChange,
+        "no slider travels of its own",
     ),
     (
         "fk-trajectory-crossing",
@@ -319,7 +336,9 @@ ASSEMBLY: list[Case] = [
     ("model-fk-length", lambda: _cm().fk([0.1, 0.1]), InvalidArgument, "shape"),
     (
         "fk-far-guess",
-        lambda: MECH.fk(MECH.ik(R1), guess=rotation_xyz(math.pi, 0, 0), max_iter=1),
+        lambda: MECH.fk(
+            MECH.ik(R1), guess=rotation_xyz(math.pi, 0, 0), max_iter=1, keep_mode=False
+        ),
         ConvergenceError,
         "mm",
     ),
@@ -330,6 +349,15 @@ PARAMS: list[Case] = [
     ("branch-none", lambda: MechanismParams(ik_branch=None), InvalidParameters, "ik_branch"),  # type: ignore[arg-type]
     ("branch-value", lambda: MechanismParams(ik_branch=(1, 0, 1)), InvalidParameters, "-1 or +1"),  # type: ignore[arg-type]
     ("length-string", lambda: MechanismParams(d="0.37"), InvalidParameters, "'d'"),  # type: ignore[arg-type]
+    ("from-mm-text", lambda: MechanismParams.from_mm(d="abc"), InvalidParameters, "'d'"),
+    (
+        "from-mm-angle-text",
+        lambda: MechanismParams.from_mm(d_angles=(1, "x", 3)),
+        InvalidParameters,
+        "'d_angles': must be a number [deg]",
+    ),
+    ("motor-preset", lambda: MOTORS["nema17"], KeyError, "nema17-17hs19-2004s1"),
+    ("screw-preset", lambda: SCREWS["tr8"], KeyError, "did you mean 'tr8x8'"),
     ("mass-bool", lambda: MechanismParams(payload_mass=True), InvalidParameters, "payload_mass"),
     ("length-huge", lambda: MechanismParams(d=1e300), InvalidParameters, "within"),
     ("length-nan", lambda: MechanismParams(L=np.nan), InvalidParameters, "finite"),
@@ -386,7 +414,16 @@ PARAM_FILES: list[tuple[str, bytes, str]] = [
 # ------------------------------------------------------------------ 6. descriptions
 YAML_OK = (COMMITTED / "pm_pin.yaml").read_text()
 URDF_OK = (COMMITTED / "pm_pin.urdf").read_text()
-_SLIDER1_LIMIT = '<limit lower="-0.106462516084" upper="0.105945737332"'
+#: The committed description's slider 1 limits and first slider travel at zero, as written.
+_SLIDER1_LOWER, _SLIDER1_UPPER = re.search(
+    r'<joint name="slider1_joint".*?<limit lower="([^"]+)" upper="([^"]+)"',
+    (COMMITTED / "pm_pin.urdf").read_text(encoding="utf-8"),
+    re.S,
+).groups()
+_SLIDER1_LIMIT = f'<limit lower="{_SLIDER1_LOWER}" upper="{_SLIDER1_UPPER}"'
+_TRAVEL0 = re.search(
+    r"travel_at_zero: \[([^,]+),", (COMMITTED / "pm_pin.yaml").read_text(encoding="utf-8")
+).group(1)
 
 
 def _paper_files(old: str, new: str, in_urdf: bool = False) -> Callable[[], Any]:
@@ -474,7 +511,9 @@ DESCRIPTIONS: list[Case] = [
     ),
     (
         "psus-limit-swapped",
-        _paper_files(_SLIDER1_LIMIT, '<limit lower="0.105945737332" upper="-0.106462516084"', True),
+        _paper_files(
+            _SLIDER1_LIMIT, f'<limit lower="{_SLIDER1_UPPER}" upper="{_SLIDER1_LOWER}"', True
+        ),
         DescriptionError,
         "bad_psus.urdf (URDF): joint 'slider1_joint' <limit>: lower 0.105946 m > upper -0.106463",
     ),
@@ -504,7 +543,7 @@ DESCRIPTIONS: list[Case] = [
     ),
     (
         "psus-travel-bool",
-        _paper_files("travel_at_zero: [0.106462516084", "travel_at_zero: [true"),
+        _paper_files(f"travel_at_zero: [{_TRAVEL0}", "travel_at_zero: [true"),
         DescriptionError,
         "bad_psus.yaml: pm_pin.travel_at_zero[0]: must be a number [m], got True",
     ),
@@ -602,8 +641,28 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ("size-samples", ["size", "--samples", "1"], 2, "argument --samples"),
     ("size-voltage", ["size", "--supply-voltage-v", "-1"], 2, "argument --supply-voltage-v"),
     ("size-motor", ["size", "--motor", "nema99"], 2, "unknown motor"),
-    ("size-trajectory", ["size", "--trajectory", "{tmp}/none.csv"], 2, "unknown trajectory"),
+    ("size-trajectory", ["size", "--trajectory", "{tmp}/none.csv"], 2, "none.csv' not found"),
     ("size-payload", ["size", "--payload-kg", "nan"], 2, "argument --payload-kg"),
+    ("size-motor-typo", ["size", "--motr", "x"], 2, "pm-pin size: error: unknown flag --motr"),
+    (
+        "ik-mistyped-flag",
+        ["ik", "--xzy", "10", "10", "10"],
+        2,
+        "pm-pin ik: error: unknown flag --xzy (did you mean --xyz?)",
+    ),
+    (
+        "chain-fk-mistyped-flag",
+        ["chain", "fk", "a.urdf", "a.yaml", "--value", "1", "--relatve"],
+        2,
+        "pm-pin chain fk: error: unknown flag --relatve (did you mean --relative?)",
+    ),
+    ("export-unwritable", ["export", "mjcf", "/proc/pm_pin.xml"], 2, "'/proc/pm_pin.xml'"),
+    (
+        "workspace-too-long",
+        ["workspace", "--resolution-deg", "0.05"],
+        2,
+        "about 15,565 s; raise --max-time-s",
+    ),
     ("workspace-condition", ["workspace", "--max-condition", "nan"], 2, "argument --max-condition"),
     ("workspace-cone", ["workspace", "--u-joint-max-deg", "200"], 2, "argument --u-joint-max-deg"),
     ("workspace-coarse", ["workspace", "--resolution-deg", "90"], 2, "argument --resolution-deg"),
@@ -634,6 +693,12 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "not found",
     ),
     ("params-folder", ["ik", "--xyz", "0", "0", "0", "--params", "{tmp}"], 2, "folder"),
+    (
+        "study-out-exists",  # the command line's words (--resume), not the API's (resume=True)
+        ["study", "run", str(STUDIES / "drive_and_rod.toml"), "--out", "{tmp}", "--workers", "0"],
+        2,
+        "exists: continue it with --resume, or choose another --out",
+    ),
 ]
 
 
@@ -653,6 +718,7 @@ def test_command_line_refuses(
 BIG = ("--samples", "400000")  # big CSVs: staging takes long enough to be caught
 
 
+@pytest.mark.integration
 def test_sigterm_during_reproduce_leaves_no_temp_file(tmp_path: Path) -> None:
     """Stop reproduce while it writes (its big CSVs are being staged): no file, no temp file."""
     out = tmp_path / "out"

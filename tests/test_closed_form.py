@@ -422,11 +422,17 @@ def test_fk_errors(mech: pm_pin.Mechanism) -> None:
     batch = np.stack([mech.ik(np.eye(3)), s, mech.ik(np.eye(3))])
     with pytest.raises(NotAssemblable, match=r"pose \(1,\)"):
         mech.fk(batch)
-    # travels that assemble, a guess in no mode's basin: ConvergenceError, last iterate in mm
+    # travels that assemble, a guess in no mode's basin: plain Newton (keep_mode=False)
+    # says ConvergenceError, with the last iterate in mm; the guess, upside down, has no
+    # travels of its own, so it names no mode to keep (keep_mode=True refuses it)
     s_ok = mech.ik(rotation_xyz(0.1, 0.05, 0.0))
+    upside_down = rotation_xyz(np.pi, 0.0, 0.0)
     with pytest.raises(ConvergenceError) as cinfo:
-        mech.fk(s_ok, guess=rotation_xyz(np.pi, 0.0, 0.0), max_iter=1)
+        mech.fk(s_ok, guess=upside_down, max_iter=1, keep_mode=False)
     assert "mm" in str(cinfo.value) and cinfo.value.iterations == 1
+    with pytest.raises(pm_pin.AssemblyModeChange, match="no slider travels of its own") as minfo:
+        mech.fk(s_ok, guess=upside_down)
+    assert minfo.value.reason == "guess_unreachable" and "of the guess" in str(minfo.value)
     with pytest.raises(ValueError, match="NaN"):
         mech.fk([math.nan, 0.1, 0.1])
 
@@ -606,8 +612,8 @@ def test_newton_steps_longer_than_a_radian_are_cut_to_one() -> None:
     assert np.linalg.norm(d) > 1.0
     R1 = expm(_skew(d / np.linalg.norm(d))) @ G
     f1, _ = f_and_K(R1)
-    with pytest.raises(ConvergenceError) as info:
-        mech.fk(s, guess=G, max_iter=1)
+    with pytest.raises(ConvergenceError) as info:  # plain Newton (this guess is off a rail)
+        mech.fk(s, guess=G, max_iter=1, keep_mode=False)
     assert info.value.residual == pytest.approx(np.max(np.abs(f1)) * 1e3, rel=1e-9)
 
 
@@ -749,8 +755,14 @@ def test_the_servo_loops_predicted_step_changes_no_pose(rng: np.random.Generator
         G = exp_so3(rng.normal(size=3) * 0.01) @ R
         turn = tuple(float(v) for v in rng.normal(size=3) * 0.6)
         kin._last_pose = (G.tolist(), None, turn, None)  # as if G were the last pose returned
+        try:
+            plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
+        except pm_pin.AssemblyModeChange as exc:  # (G's own kappa_II can pass 100)
+            with pytest.raises(pm_pin.AssemblyModeChange) as info:
+                mech.fk(s, G)
+            assert info.value.reason == exc.reason
+            continue
         got = mech.fk(s, G)
-        plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
         assert float(angle_between(got, plain)) < 1e-12
         assert float(angle_between(got, R)) < 1e-12
         n += 1
@@ -805,3 +817,65 @@ def test_the_start_mode_comes_from_the_last_solution_only_where_certified() -> N
     assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, flipped).start[0] == -det_p
     weak = ([v - 1e-3 for v in sl], -1e-6 * det_p, f2_p, tuple(v - 1e-3 for v in here))
     assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, weak).start[0] == plain.start[0]
+
+
+# ------------------------------------------- FK from a guess: continuation, checked
+def _continuation_cases(n: int, seed: int):  # type: ignore[no-untyped-def]
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import continuation_reference as ref
+
+    mech = pm_pin.Mechanism()
+    R, s, G = ref.random_cases(mech, n, seed)
+    return mech, ref, R, s, G
+
+
+def test_fk_from_a_guess_is_the_continuation_from_its_own_travels() -> None:
+    """2000 guesses 0.1..20 deg off random reachable poses: every pose fk returns is the
+    end of the independent reference track (a dense fixed-step homotopy, Newton on the
+    travels) from the guess's own travels, and only where that track is clear (the guess
+    reachable, kappa_II <= 100, det K's sign and the branches kept all along); at most
+    2 % of the clear tracks refused. benchmarks/fk_continuation.py runs 10^5."""
+    mech, ref, _R, s, G = _continuation_cases(2000, 7)
+    tr = ref.track(mech, G, s, steps=160)
+    wrong = unclear_returned = refused_clear = 0
+    for k in range(len(s)):
+        try:
+            Rk = mech.fk(s[k], G[k])
+        except (pm_pin.AssemblyModeChange, ConvergenceError, NotAssemblable):
+            refused_clear += bool(tr.clear[k])
+            continue
+        if not tr.clear[k]:
+            unclear_returned += 1
+        elif float(angle_between(Rk, tr.R[k])) > 1e-8:
+            wrong += 1
+    assert (wrong, unclear_returned) == (0, 0)
+    assert refused_clear <= 0.02 * int(tr.clear.sum())
+    assert int(tr.clear.sum()) > 1500  # the test is about clear tracks mostly
+
+
+#: (seed, index) of random_cases(mech, 500, seed) where plain Newton from the guess
+#: (the FK before continuation) returned a pose whose det K has the other sign than the
+#: guess's own configuration: found by a seeded search over seeds 0..5
+_FLIPPED_BY_PLAIN_NEWTON = [(0, 287), (1, 402), (2, 14), (5, 233)]
+
+
+@pytest.mark.parametrize(("seed", "k"), _FLIPPED_BY_PLAIN_NEWTON)
+def test_fk_never_returns_the_other_side_of_det_k_from_the_guess(seed: int, k: int) -> None:
+    mech, ref, _R, s, G = _continuation_cases(500, seed)
+    s0, _b, reachable = ref.guess_travels(mech, G[k : k + 1], s[k : k + 1])
+    assert reachable[0]
+    own = int(mech.singularity_report(G[k], s0[0]).det_sign)
+    # plain Newton (no mode kept) does land on the other side from this guess
+    other = mech.fk(s[k], G[k], keep_mode=False, max_condition=None)
+    assert int(mech.singularity_report(other, s[k]).det_sign) == -own
+    tr = ref.track(mech, G[k : k + 1], s[k : k + 1])
+    try:
+        Rk = mech.fk(s[k], G[k])
+    except pm_pin.AssemblyModeChange:
+        assert not tr.clear[0]  # refused: the track meets the singularity
+        return
+    assert int(mech.singularity_report(Rk, s[k]).det_sign) == own
+    assert tr.clear[0] and float(angle_between(Rk, tr.R[0])) < 1e-8

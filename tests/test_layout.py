@@ -23,12 +23,14 @@ LAYERS = {
     "": 0,  # the package itself: __version__ and lazy names (it imports only _compat)
     "__version__": 0,
     "_io": 0,
+    "_progress": 0,
     "_compat": 0,
     "errors": 0,
     "palette": 0,
     "rotations": 0,
     "validate": 1,
     "trajectory": 2,
+    "core": 2,
     "chain": 3,
     "psus": 4,
     "drive": 4,
@@ -112,6 +114,7 @@ def test_no_import_cycle_inside_a_subpackage() -> None:
             visit(m, [])
 
 
+@pytest.mark.integration
 def test_the_chain_engine_loads_nothing_of_the_mechanism() -> None:
     code = (
         "import sys, pm_pin.chain, pm_pin.chain.mobility, pm_pin.chain.dynamics\n"
@@ -141,6 +144,7 @@ def test_the_chain_engine_loads_nothing_of_the_mechanism() -> None:
         ("pm_pin.mjcf", "write_mjcf"),
     ],
 )
+@pytest.mark.integration
 def test_round_one_paths_still_import(old: str, name: str) -> None:
     code = f"from {old} import {name}; print({name}.__module__)"
     out = subprocess.run(

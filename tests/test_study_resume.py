@@ -44,6 +44,7 @@ def counting_spec():
     del METRICS["test_evaluation_count"]
 
 
+@pytest.mark.slow
 def test_resume_evaluates_only_what_is_missing(counting_spec: StudySpec, tmp_path: Path) -> None:
     out = tmp_path / "results.parquet"
 
@@ -59,8 +60,9 @@ def test_resume_evaluates_only_what_is_missing(counting_spec: StudySpec, tmp_pat
     n_valid = int((on_disk["status"] == "ok").sum())
     assert len(EVALUATED) == n_valid  # metrics run only for valid designs
 
-    with pytest.raises(InvalidArgument, match="exists: continue it with --resume"):
+    with pytest.raises(InvalidArgument, match="exists: continue it with resume=True") as info:
         run_study(counting_spec, out, progress=False)
+    assert "--" not in str(info.value)  # the API's words, not the command line's
     EVALUATED.clear()
     run = run_study(counting_spec, out, resume=True, progress=False)
     assert (run.skipped, run.evaluated) == (23, 27)
@@ -113,6 +115,7 @@ def _wait_for(
         time.sleep(0.05)
 
 
+@pytest.mark.integration
 def test_sigterm_keeps_the_finished_rows_and_resume_completes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -149,6 +152,7 @@ run_study(StudySpec.from_dict(small_spec()), sys.argv[1], progress=False, flush_
 """
 
 
+@pytest.mark.integration
 def test_a_killed_run_leaves_only_whole_parts(tmp_path: Path) -> None:
     out = tmp_path / "results.parquet"
     script = tmp_path / "run.py"

@@ -148,9 +148,11 @@ class AssemblyModeChange(PmPinError):
             samples: the motion passes through a type II singularity), ``"near_type2"``
             (a sample's condition number kappa_II exceeds the threshold: near a type II
             singularity the travels cannot tell the modes apart, and a motion through it
-            folds back in the forward kinematics) or ``"other_mode"`` (Newton converged
+            folds back in the forward kinematics), ``"other_mode"`` (Newton converged
             to a pose of another assembly mode than the guess's: another sign of det K or
-            another IK branch).
+            another IK branch; or, followed from the guess, a leg's IK branch would change
+            on the way) or ``"guess_unreachable"`` (the guess has no slider travels of its
+            own, so it names no assembly mode to keep).
     """
 
     def __init__(
@@ -165,6 +167,7 @@ class AssemblyModeChange(PmPinError):
         self.jump_rad = jump_rad
         self.max_step_rad = max_step_rad
         self.reason = reason
+        self.detail = detail
         where = "" if sample is None else f"sample {sample}: "
         if reason == "jump":
             text = (
@@ -178,10 +181,16 @@ class AssemblyModeChange(PmPinError):
                 "cannot tell the assembly mode from the slider travels"
             )
         elif reason == "type2_crossing":
-            before = "the guess" if sample == 0 else "the previous sample"
+            before = "the guess" if not sample else "the previous sample"
             text = (
                 f"the sign of det K changes from {before}: the motion passes through a type II "
                 "singularity, where the forward kinematics is not unique"
+            )
+        elif reason == "guess_unreachable":
+            text = (
+                "the guess is not a configuration of the machine (no slider travels of its "
+                "own), so it names no assembly mode to keep: pass a reachable guess, or use "
+                "fk_all for every mode"
             )
         else:
             text = "the forward kinematics converged to another assembly mode than the guess's"
@@ -195,16 +204,24 @@ class ConvergenceError(PmPinError):
         iterations: Iterations used.
         residual: Final residual norm, in the solver's units (stated in the message).
         tolerance: The tolerance it had to meet.
+
+    ``detail`` replaces the message's "residual > tolerance" where that comparison is
+    not the stopping test (a least squares, whose residual is not driven to zero).
     """
 
-    def __init__(self, what: str, iterations: int, residual: float, tolerance: float) -> None:
+    def __init__(
+        self,
+        what: str,
+        iterations: int,
+        residual: float,
+        tolerance: float,
+        detail: str | None = None,
+    ) -> None:
         self.iterations = iterations
         self.residual = residual
         self.tolerance = tolerance
-        super().__init__(
-            f"{what} did not converge in {iterations} iterations: "
-            f"residual {residual:.3g} > tolerance {tolerance:.3g}"
-        )
+        tail = detail or f"residual {residual:.3g} > tolerance {tolerance:.3g}"
+        super().__init__(f"{what} did not converge in {iterations} iterations: {tail}")
 
 
 class JointLimitViolation(PmPinError, ValueError):
@@ -266,3 +283,18 @@ class InfeasiblePath(PmPinError, ValueError):
         self.axis = axis
         pose = "A, B, C = ({:.3f}, {:.3f}, {:.3f}) deg".format(*xyz_deg)
         super().__init__(f"infeasible path at s = {s:.4f} ({pose}): {detail}")
+
+
+class RateEstimateWarning(UserWarning):
+    """A trajectory's rates were estimated from its samples, with a notable error.
+
+    Attributes:
+        trajectory: The trajectory's name.
+        error: The estimated relative error of its rates [-]
+            (:attr:`pm_pin.trajectory.OrientationTrajectory.rate_error`).
+    """
+
+    def __init__(self, trajectory: str, error: float, message: str) -> None:
+        self.trajectory = trajectory
+        self.error = error
+        super().__init__(message)

@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 
 from pm_pin import __version__
@@ -23,17 +24,18 @@ from pm_pin.cli import (
     chain,
     export,
     kinematics,
+    machine,
     paper,
     plan,
     sizing,
     study,
     workspace,
 )
-from pm_pin.cli._common import Parser, UsageError
+from pm_pin.cli._common import Parser, UsageError, unknown_flag
 from pm_pin.errors import PmPinError
 
 #: The command modules, in the order ``pm-pin --help`` lists them.
-COMMANDS = (kinematics, paper, export, sizing, plan, workspace, chain, study, calibrate)
+COMMANDS = (kinematics, paper, export, sizing, plan, workspace, chain, machine, study, calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,11 +64,23 @@ def _terminate(signum: int, frame: object) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pm-pin``; returns the exit status."""
     parser = build_parser()
+    tokens = sys.argv[1:] if argv is None else list(argv)
+    bad_flag = unknown_flag(parser, tokens)
+    if bad_flag is not None:
+        sys.stderr.write(bad_flag + "\n")
+        return 2
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(tokens)
     except SystemExit as exc:  # --help, or a flag refused by argparse (one line, status 2)
         return int(exc.code or 0)
     previous = signal.signal(signal.SIGTERM, _terminate)
+    shown = warnings.showwarning
+
+    def _warn_line(message: Warning | str, category: type[Warning], *rest: object) -> None:
+        text = str(message).splitlines()[0] if str(message) else category.__name__
+        sys.stderr.write(f"pm-pin {args.command}: warning: {text}\n")
+
+    warnings.showwarning = _warn_line  # one line, no source line, like the errors
     try:
         return int(args.func(args))
     except (PmPinError, ValueError, UsageError, OSError) as exc:
@@ -88,6 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 3
     finally:
+        warnings.showwarning = shown
         signal.signal(signal.SIGTERM, previous)
 
 

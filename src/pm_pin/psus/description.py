@@ -136,9 +136,10 @@ def closure_frames(i: int) -> tuple[str, str]:
 
 # --------------------------------------------------------------------------- numbers
 def _f(x: float) -> str:
-    """Fixed-point text of ``x`` with 12 decimals, trailing zeros stripped."""
-    s = f"{float(x):.12f}".rstrip("0").rstrip(".")
-    return "0" if s in ("-0", "") else s
+    """Fixed-point text of ``x`` with the fewest digits that read back as ``x`` exactly, so
+    the description holds the geometry :class:`MechanismParams` computes to the last bit."""
+    s = np.format_float_positional(float(x), unique=True, trim="-")
+    return "0" if s in ("0", "-0") else s
 
 
 def _v(v: FloatArray | tuple[float, ...]) -> str:
@@ -325,7 +326,7 @@ _MATERIALS = {
 #: and the force at standstill [N] (``standstill_force()``). A test keeps them equal;
 #: ``pm-pin export urdf`` writes those of the drive its flags choose.
 SLIDER_VELOCITY_M_S = 0.08
-SLIDER_EFFORT_N = 214.066444009924
+SLIDER_EFFORT_N = 214.0664440099242
 _REVOLUTE_EFFORT = 0.0  # passive joints
 _REVOLUTE_VELOCITY = 10.0  # [rad/s]
 

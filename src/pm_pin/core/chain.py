@@ -1,0 +1,624 @@
+"""CoreChain: the compiled core's kinematics and solvers for one chain, from Python.
+
+Every method is a function of its arguments: the guess of a solve is an argument, and
+nothing of one call is kept for the next (the object holds the model's arrays and a
+scratch workspace only). Not thread-safe: use one CoreChain per thread (they are cheap:
+:meth:`CoreChain.copy`).
+
+Units: SI (m, rad). Placements are returned as (4, 4) homogeneous matrices; Jacobians
+are (rows, nv), linear rows [m/s] then angular rows [rad/s] per unit velocity.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pm_pin.core._lib import library, reason
+from pm_pin.core.export import CoreArrays
+from pm_pin.errors import ConvergenceError, InvalidArgument
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int32]
+
+#: Default tolerance on |[c; e]| ([m], with [rad] for orientation rows), as chain/solve.py.
+DEFAULT_TOL = 1e-12
+#: Status codes of the C solvers (enum pmc_status).
+OK, NO_CONVERGENCE, MODE_CHANGE, BAD_INPUT, BAD_MODEL = 0, 1, 2, 3, 4
+STATUS_NAMES = {
+    OK: "ok",
+    NO_CONVERGENCE: "no convergence",
+    MODE_CHANGE: "working mode change",
+    BAD_INPUT: "input not finite",
+    BAD_MODEL: "model refused",
+}
+_REFERENCES = {"world": 0, "local": 1, "local_world_aligned": 2}
+_TASKS = {(True, False): 1, (False, True): 2, (True, True): 3}
+_MODEL_ERRORS = {
+    1: "a size out of range",
+    2: "a parent index not below its joint's",
+    3: "an unknown joint kind",
+    4: "q/v indices not contiguous",
+    5: "a closure kind or joint out of range",
+    6: "solver rows out of range",
+    7: "an actuated joint without exactly one DOF",
+}
+
+_vp, _int, _dbl = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+
+class _Model(ctypes.Structure):
+    _fields_ = [
+        ("njoints", _int), ("nq", _int), ("nv", _int),
+        ("parent", _vp), ("kind", _vp), ("idx_q", _vp), ("idx_v", _vp),
+        ("placement", _vp), ("axis", _vp),
+        ("nclosures", _int), ("closure_kind", _vp), ("closure_joint", _vp),
+        ("closure_frame", _vp),
+        ("nrows", _int), ("nsolver_rows", _int), ("solver_rows", _vp),
+        ("nactuated", _int), ("actuated_joint", _vp),
+        ("npassive", _int), ("passive_v", _vp),
+    ]  # fmt: skip
+
+
+class _Task(ctypes.Structure):
+    _fields_ = [
+        ("kind", _int), ("joint", _int), ("frame", _dbl * 12),
+        ("position", _dbl * 3), ("rotation", _dbl * 9),
+    ]  # fmt: skip
+
+
+class _Options(ctypes.Structure):
+    _fields_ = [("tol", _dbl), ("max_iter", _int), ("keep_mode", _int)]
+
+
+class _Report(ctypes.Structure):
+    _fields_ = [
+        ("status", _int), ("iterations", _int), ("residual", _dbl), ("mode", _int),
+    ]  # fmt: skip
+
+
+#: The same structs as numpy records, for batches (one array per call, no ctypes types made).
+_TASK_DTYPE = np.dtype(
+    [("kind", np.int32), ("joint", np.int32), ("frame", np.float64, 12),
+     ("position", np.float64, 3), ("rotation", np.float64, 9)],
+    align=True,
+)  # fmt: skip
+_REPORT_DTYPE = np.dtype(
+    [("status", np.int32), ("iterations", np.int32), ("residual", np.float64),
+     ("mode", np.int32)],
+    align=True,
+)  # fmt: skip
+
+_SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
+    "pmc_sizeof_model": (ctypes.c_size_t, []),
+    "pmc_check": (_int, [_vp]),
+    "pmc_work_doubles": (ctypes.c_size_t, [_vp]),
+    "pmc_work_ints": (ctypes.c_size_t, [_vp]),
+    "pmc_forward": (None, [_vp, _vp, _vp]),
+    "pmc_joint_jacobians": (None, [_vp, _vp, _vp, _vp]),
+    "pmc_frame_jacobian": (None, [_vp, _vp, _vp, _int, _vp, _int, _vp]),
+    "pmc_residual": (None, [_vp, _vp, _vp, _vp, _vp]),
+    "pmc_integrate": (None, [_vp, _vp, _vp, _vp]),
+    "pmc_fk": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_ik": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_fk_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_ik_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
+}
+
+
+def _bind(lib: ctypes.CDLL) -> dict[str, Any]:
+    out = {}
+    for name, (res, args) in _SIGNATURES.items():
+        fn = getattr(lib, name, None)
+        if fn is None:
+            continue
+        fn.restype, fn.argtypes = res, args
+        out[name] = fn
+    return out
+
+
+def _ptr(a: np.ndarray) -> int:
+    return int(a.ctypes.data)
+
+
+def _homogeneous(row: FloatArray) -> FloatArray:
+    M = np.eye(4)
+    M[:3, :3] = row[:9].reshape(3, 3)
+    M[:3, 3] = row[9:]
+    return M
+
+
+class BatchResult(NamedTuple):
+    """What a batch solve returns: per sample, the solution and how it went.
+
+    Attributes:
+        q: (N, nq) solutions (where ``status`` is not 0: the last iterate).
+        status: (N,) 0 converged, 1 no convergence, 2 only in another working mode,
+            3 input not finite.
+        iterations: (N,) Newton steps of the last solve of each sample.
+        residual: (N,) |[c; e]| at ``q`` [m] / [rad].
+    """
+
+    q: FloatArray
+    status: IntArray
+    iterations: IntArray
+    residual: FloatArray
+
+    @property
+    def ok(self) -> NDArray[np.bool_]:
+        """(N,) True where the sample converged in the guess's working mode."""
+        return np.asarray(self.status == OK)
+
+
+class CoreChain:
+    """The compiled kinematics of one chain (module docstring).
+
+    Build it with :meth:`from_chain` (a :class:`~pm_pin.chain.model.ChainModel`) or
+    :meth:`from_arrays`. Frames are named as in the Pinocchio model (``frame_names``).
+
+    Raises:
+        RuntimeError: the compiled core is not built (``pm_pin.core.reason()`` says why).
+        UnsupportedModel: a joint kind the core does not implement.
+    """
+
+    def __init__(
+        self,
+        arrays: CoreArrays,
+        frames: dict[str, tuple[int, FloatArray]] | None = None,
+        q_home: ArrayLike | None = None,
+    ) -> None:
+        lib = library()
+        if lib is None:
+            raise RuntimeError(f"the compiled core is unavailable: {reason()}")
+        self._fn = _bind(lib)
+        self.arrays = arrays
+        a = arrays
+        for field in ("parent", "kind", "idx_q", "idx_v", "closure_kind", "closure_joint",
+                      "solver_rows", "actuated_joint", "passive_v"):  # fmt: skip
+            setattr(a, field, np.ascontiguousarray(getattr(a, field), dtype=np.int32))
+        for field in ("placement", "axis", "closure_frame"):
+            setattr(a, field, np.ascontiguousarray(getattr(a, field), dtype=np.float64))
+        self.njoints, self.nq, self.nv = len(a.parent), a.nq, a.nv
+        self.n_constraints = a.nrows
+        self.n_actuated = len(a.actuated_joint)
+        self._m = _Model(
+            self.njoints, a.nq, a.nv,
+            _ptr(a.parent), _ptr(a.kind), _ptr(a.idx_q), _ptr(a.idx_v),
+            _ptr(a.placement), _ptr(a.axis),
+            len(a.closure_kind), _ptr(a.closure_kind), _ptr(a.closure_joint),
+            _ptr(a.closure_frame),
+            a.nrows, len(a.solver_rows), _ptr(a.solver_rows),
+            self.n_actuated, _ptr(a.actuated_joint),
+            len(a.passive_v), _ptr(a.passive_v),
+        )  # fmt: skip
+        if _TASK_DTYPE.itemsize != ctypes.sizeof(_Task) or _REPORT_DTYPE.itemsize != ctypes.sizeof(
+            _Report
+        ):
+            raise RuntimeError("the batch record layouts differ from the C structs'")
+        if self._fn["pmc_sizeof_model"]() != ctypes.sizeof(_Model):
+            raise RuntimeError("the compiled core's pmc_model layout differs from the bindings'")
+        self._mp = ctypes.addressof(self._m)
+        err = self._fn["pmc_check"](self._mp)
+        if err:
+            raise InvalidArgument("model", f"the compiled core refused it: {_MODEL_ERRORS[err]}")
+        self._work = np.zeros(int(self._fn["pmc_work_doubles"](self._mp)))
+        self._iwork = np.zeros(int(self._fn["pmc_work_ints"](self._mp)), dtype=np.int32)
+        self._wp, self._iwp = _ptr(self._work), _ptr(self._iwork)
+        self.frames = dict(frames or {})
+        self.q_home = None if q_home is None else np.array(q_home, dtype=float)
+        # the actuated joints' q indices, and which take (cos, sin)
+        self._act_q = a.idx_q[a.actuated_joint].astype(np.intp)
+        self._act_unb = a.kind[a.actuated_joint] == 2
+        self._opt = _Options(DEFAULT_TOL, 50, 1)
+        self._opt_other = _Options(DEFAULT_TOL, 50, 1)  # non-default settings, set per call
+        self._rep = _Report()
+        self._task = _Task()
+        # Hot-path buffers with fixed addresses (numpy's .ctypes costs microseconds per use):
+        # the inputs are copied in, the outputs copied out; nothing in them outlives a call.
+        self._qa_in = np.zeros(max(self.n_actuated, 1))
+        self._qa_view = self._qa_in[: self.n_actuated]
+        self._q_in = np.zeros(self.nq)
+        self._q_out = np.zeros(self.nq)
+        ds = ctypes.sizeof(_dbl)
+        task_doubles = np.frombuffer(self._task, dtype=np.float64, count=ctypes.sizeof(_Task) // ds)
+        self._task_frame = task_doubles[_Task.frame.offset // ds :][:12]
+        self._task_pos = task_doubles[_Task.position.offset // ds :][:3]
+        self._task_rot = task_doubles[_Task.rotation.offset // ds :][:9].reshape(3, 3)
+        vp = ctypes.c_void_p
+        self._p = {
+            "m": vp(self._mp), "w": vp(self._wp), "iw": vp(self._iwp),
+            "qa": vp(_ptr(self._qa_in)), "q": vp(_ptr(self._q_in)), "out": vp(_ptr(self._q_out)),
+            "opt": vp(ctypes.addressof(self._opt)), "opt2": vp(ctypes.addressof(self._opt_other)),
+            "rep": vp(ctypes.addressof(self._rep)), "task": vp(ctypes.addressof(self._task)),
+        }  # fmt: skip
+        p = self._p
+        self._fk_args = (p["m"], p["qa"], p["q"], p["opt"], p["w"], p["iw"], p["out"], p["rep"])
+        self._ik_args = (p["m"], p["task"], p["q"], p["opt"], p["w"], p["iw"], p["out"], p["rep"])
+        self._task_key: tuple[str, int] | None = None  # the frame and kind the task holds
+
+    # ----------------------------------------------------------- constructors
+    @classmethod
+    def from_chain(cls, cm: Any) -> CoreChain:
+        """The core of a :class:`~pm_pin.chain.model.ChainModel` (its tree, closures,
+        independent rows, actuated joints, frames and home)."""
+        model = cm.model
+        frames = {f.name: (int(f.parentJoint), _se3_row(f.placement)) for f in model.frames}
+        return cls(CoreArrays.from_chain(cm), frames, cm.q_home)
+
+    @classmethod
+    def from_arrays(cls, arrays: CoreArrays, model: Any = None) -> CoreChain:
+        """From exported arrays; ``model`` (a ``pin.Model``, optional) names the frames."""
+        frames = None
+        if model is not None:
+            frames = {f.name: (int(f.parentJoint), _se3_row(f.placement)) for f in model.frames}
+        return cls(arrays, frames)
+
+    def copy(self) -> CoreChain:
+        """Another CoreChain of the same chain, with its own workspace (for another thread)."""
+        return CoreChain(self.arrays, self.frames, self.q_home)
+
+    # ------------------------------------------------------------- checks
+    def _q(self, q: ArrayLike, name: str = "q") -> FloatArray:
+        arr = np.ascontiguousarray(q, dtype=np.float64)
+        if arr.shape != (self.nq,):
+            raise InvalidArgument(name, f"must have shape ({self.nq},), got {arr.shape}")
+        return arr
+
+    def _frame(self, frame: str | tuple[int, ArrayLike]) -> tuple[int, FloatArray]:
+        if type(frame) is str:
+            found = self.frames.get(frame)
+            if found is None:
+                raise InvalidArgument("frame", f"{frame!r} is not a frame of the model")
+            return found
+        joint, placement = frame
+        return int(joint), np.ascontiguousarray(placement, dtype=np.float64).reshape(12)
+
+    # ------------------------------------------------------------ kinematics
+    def placements(self, q: ArrayLike) -> FloatArray:
+        """Every joint's placement oMi in the world, (njoints, 4, 4) [m]."""
+        qv = self._q(q)
+        out = np.empty((self.njoints, 12))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(out))
+        M = np.zeros((self.njoints, 4, 4))
+        M[:, :3, :3] = out[:, :9].reshape(-1, 3, 3)
+        M[:, :3, 3] = out[:, 9:]
+        M[:, 3, 3] = 1.0
+        return M
+
+    def joint_jacobians(self, q: ArrayLike) -> FloatArray:
+        """The world-frame joint Jacobian, (6, nv): column k the twist at the world origin
+        of a unit velocity k (Pinocchio's ``computeJointJacobians`` columns)."""
+        qv = self._q(q)
+        oMi = np.empty((self.njoints, 12))
+        J = np.zeros((6, self.nv))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(oMi))
+        self._fn["pmc_joint_jacobians"](self._mp, _ptr(qv), _ptr(oMi), _ptr(J))
+        return J
+
+    def frame_placement(self, q: ArrayLike, frame: str | tuple[int, ArrayLike]) -> FloatArray:
+        """oMf of a frame (a name, or (joint, 12-double placement)), (4, 4) [m]."""
+        joint, placement = self._frame(frame)
+        qv = self._q(q)
+        oMi = np.empty((self.njoints, 12))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(oMi))
+        R, p = oMi[joint, :9].reshape(3, 3), oMi[joint, 9:]
+        out = np.eye(4)
+        out[:3, :3] = R @ placement[:9].reshape(3, 3)
+        out[:3, 3] = p + R @ placement[9:]
+        return out
+
+    def frame_jacobian(
+        self,
+        q: ArrayLike,
+        frame: str | tuple[int, ArrayLike],
+        reference: str = "local_world_aligned",
+    ) -> FloatArray:
+        """The frame's Jacobian, (6, nv), in ``reference``: "world", "local" or
+        "local_world_aligned" (Pinocchio's ``getFrameJacobian`` conventions)."""
+        if reference not in _REFERENCES:
+            raise InvalidArgument("reference", f"must be one of {sorted(_REFERENCES)}")
+        joint, placement = self._frame(frame)
+        qv = self._q(q)
+        oMi = np.empty((self.njoints, 12))
+        Jw = np.zeros((6, self.nv))
+        J = np.zeros((6, self.nv))
+        self._fn["pmc_forward"](self._mp, _ptr(qv), _ptr(oMi))
+        self._fn["pmc_joint_jacobians"](self._mp, _ptr(qv), _ptr(oMi), _ptr(Jw))
+        self._fn["pmc_frame_jacobian"](
+            self._mp, _ptr(oMi), _ptr(Jw), joint, _ptr(placement), _REFERENCES[reference],
+            _ptr(J),
+        )  # fmt: skip
+        return J
+
+    def residual(self, q: ArrayLike) -> FloatArray:
+        """Closure residual c(q), (n_constraints,): [m] for positions, [rad] for
+        orientations (as ChainModel.residual)."""
+        p = self._p
+        self._load(self._q_in, q, "q")
+        c = np.empty(self.n_constraints)
+        self._fn["pmc_residual"](p["m"], p["q"], p["w"], _ptr(c), None)
+        return c
+
+    def residual_and_jacobian(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """c(q) and G = dc/dq, (n_constraints, nv) (as ChainModel.residual_and_jacobian)."""
+        qv = self._q(q)
+        c = np.empty(self.n_constraints)
+        G = np.empty((self.n_constraints, self.nv))
+        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, _ptr(c), _ptr(G))
+        return c, G
+
+    def jacobian(self, q: ArrayLike) -> FloatArray:
+        """G = dc/dq, (n_constraints, nv)."""
+        return self.residual_and_jacobian(q)[1]
+
+    def integrate(self, q: ArrayLike, v: ArrayLike) -> FloatArray:
+        """q (+) v, (nq,): Pinocchio's ``integrate`` (v [m] / [rad] in the joints' frames)."""
+        qv = self._q(q)
+        vv = np.ascontiguousarray(v, dtype=np.float64)
+        if vv.shape != (self.nv,):
+            raise InvalidArgument("v", f"must have shape ({self.nv},), got {vv.shape}")
+        out = np.empty(self.nq)
+        self._fn["pmc_integrate"](self._mp, _ptr(qv), _ptr(vv), _ptr(out))
+        return out
+
+    def actuated(self, q: ArrayLike) -> FloatArray:
+        """Actuated joint values [m] or [rad] (``name_mot`` order)."""
+        qv = np.asarray(q, dtype=float)
+        out = qv[self._act_q].copy()
+        for k in np.flatnonzero(self._act_unb):
+            i = self._act_q[k]
+            out[k] = math.atan2(qv[i + 1], qv[i])
+        return out
+
+    # ------------------------------------------------------------------ solvers
+    def _options(self, tol: float, max_iter: int, keep_mode: bool) -> _Options:
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            return self._opt
+        if not (tol > 0.0 and math.isfinite(tol)):
+            raise InvalidArgument("tol", f"must be a positive finite number, got {tol!r}")
+        if type(max_iter) is not int or max_iter < 0:
+            raise InvalidArgument("max_iter", f"must be an int >= 0, got {max_iter!r}")
+        opt = self._opt_other
+        opt.tol, opt.max_iter, opt.keep_mode = float(tol), max_iter, int(bool(keep_mode))
+        return opt
+
+    def _options_ptr(self, tol: float, max_iter: int, keep_mode: bool) -> ctypes.c_void_p:
+        opt = self._options(tol, max_iter, keep_mode)
+        return self._p["opt"] if opt is self._opt else self._p["opt2"]
+
+    def _load(self, buf: FloatArray, value: ArrayLike, name: str) -> None:
+        """Copy ``value`` into ``buf`` (same shape, else InvalidArgument)."""
+        if type(value) is not np.ndarray or value.shape != buf.shape:
+            value = np.asarray(value, dtype=np.float64)
+            if value.shape != buf.shape:
+                raise InvalidArgument(name, f"must have shape {buf.shape}, got {value.shape}")
+        np.copyto(buf, value)
+
+    def _load_guess(self, guess: ArrayLike | None) -> None:
+        """Copy the guess (default: home) into the solvers' input buffer."""
+        buf = self._q_in
+        if type(guess) is np.ndarray and guess.shape == buf.shape:
+            np.copyto(buf, guess)
+        else:
+            self._load(buf, self._guess(guess), "guess")
+
+    def _guess(self, guess: ArrayLike | None) -> FloatArray:
+        if guess is None:
+            if self.q_home is None:
+                raise InvalidArgument("guess", "this core has no home configuration: give one")
+            return self.q_home
+        return self._q(guess, "guess")
+
+    def _raise(self, what: str, rep: _Report, tol: float) -> None:
+        if rep.status == BAD_INPUT:
+            raise InvalidArgument(what, "the targets and the guess must be finite")
+        if rep.status == MODE_CHANGE:
+            what = f"{what}: Newton from the guess changed the working mode"
+        raise ConvergenceError(f"{what} (|c| in m or rad)", rep.iterations, rep.residual, tol)
+
+    def fk(
+        self,
+        qa: ArrayLike,
+        guess: ArrayLike | None = None,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> FloatArray:
+        """Closed-loop FK: actuated values [m] or [rad] -> full q (nq,), from ``guess``.
+
+        As :meth:`pm_pin.chain.model.ChainModel.fk`: the closures are solved for the
+        passive coordinates to |c| <= ``tol`` in the assembly mode of the guess (with
+        ``keep_mode``), approaching the target in 2..16 steps if Newton fails from the guess.
+
+        Raises:
+            InvalidArgument: ``qa`` or the guess of the wrong shape or not finite.
+            ConvergenceError: no solution in the guess's assembly mode was found.
+        """
+        buf = self._qa_view
+        if type(qa) is np.ndarray and qa.shape == buf.shape:  # the hot path, inlined
+            np.copyto(buf, qa)
+        else:
+            self._load(buf, qa, "actuated values")
+        self._load_guess(guess)
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            status = self._fn["pmc_fk"](*self._fk_args)
+        else:
+            p = self._p
+            status = self._fn["pmc_fk"](
+                p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
+                p["iw"], p["out"], p["rep"],
+            )  # fmt: skip
+        if status:
+            self._raise("compiled closed-loop FK", self._rep, tol)
+        return self._q_out.copy()
+
+    def _make_task(
+        self,
+        task: _Task,
+        frame: str | tuple[int, ArrayLike],
+        position: ArrayLike | None,
+        rotation: ArrayLike | None,
+    ) -> None:
+        if position is None and rotation is None:
+            raise InvalidArgument("position, rotation", "give a target position, rotation or both")
+        kind = _TASKS[(position is not None, rotation is not None)]
+        if task is self._task:  # the hot path: numpy views of the struct
+            key = (frame, kind) if type(frame) is str else None
+            if key is None or key != self._task_key:  # else the struct holds them already
+                joint, placement = self._frame(frame)
+                task.kind, task.joint = kind, joint
+                np.copyto(self._task_frame, placement)
+                self._task_key = key
+            if position is not None:
+                self._load(self._task_pos, position, "position")
+            if rotation is not None:
+                self._load(self._task_rot, rotation, "rotation")
+            return
+        joint, placement = self._frame(frame)
+        task.kind, task.joint = kind, joint
+        task.frame[:] = placement.tolist()
+        if position is not None:
+            p = np.asarray(position, dtype=float)
+            if p.shape != (3,):
+                raise InvalidArgument("position", f"must have shape (3,), got {p.shape}")
+            task.position[:] = p.tolist()
+        if rotation is not None:
+            R = np.asarray(rotation, dtype=float)
+            if R.shape != (3, 3):
+                raise InvalidArgument("rotation", f"must have shape (3, 3), got {R.shape}")
+            task.rotation[:] = R.ravel().tolist()
+
+    def ik(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        position: ArrayLike | None = None,
+        rotation: ArrayLike | None = None,
+        guess: ArrayLike | None = None,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> FloatArray:
+        """Closed-loop IK: a frame at ``position`` [m] (world) and/or ``rotation`` (3, 3)
+        -> full q (nq,), from ``guess``.
+
+        As :meth:`pm_pin.chain.ik.ChainIK.ik`: closures and task solved together for
+        every coordinate to |[c; e]| <= ``tol``, in the working mode of the guess (the sign
+        of det [G; J_task] where square), with the 2..16-step continuation (position along
+        the line, orientation along the geodesic). The rotation is not checked here:
+        pass a rotation matrix.
+
+        Raises:
+            InvalidArgument: a bad frame, target shape, or a target or guess not finite.
+            ConvergenceError: out of reach, at a singularity, or only in another mode.
+        """
+        self._make_task(self._task, frame, position, rotation)
+        self._load_guess(guess)
+        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
+            status = self._fn["pmc_ik"](*self._ik_args)
+        else:
+            p = self._p
+            status = self._fn["pmc_ik"](
+                p["m"], p["task"], p["q"], self._options_ptr(tol, max_iter, keep_mode),
+                p["w"], p["iw"], p["out"], p["rep"],
+            )  # fmt: skip
+        if status:
+            name = frame if isinstance(frame, str) else f"on joint {frame[0]}"
+            self._raise(f"compiled closed-loop IK of frame {name!r}", self._rep, tol)
+        return self._q_out.copy()
+
+    def _batch_guesses(self, guess: ArrayLike | None, n: int) -> tuple[FloatArray, int]:
+        if guess is None:
+            return self._guess(None), 0
+        g = np.ascontiguousarray(guess, dtype=np.float64)
+        if g.shape == (self.nq,):
+            return g, 0
+        if g.shape != (n, self.nq):
+            raise InvalidArgument("guess", f"must have shape ({self.nq},) or ({n}, {self.nq})")
+        return g, self.nq
+
+    @staticmethod
+    def _batch_result(q: FloatArray, reps: NDArray[Any]) -> BatchResult:
+        return BatchResult(
+            q, reps["status"].copy(), reps["iterations"].copy(), reps["residual"].copy()
+        )
+
+    def fk_batch(
+        self,
+        qa: ArrayLike,
+        guess: ArrayLike | None = None,
+        path: bool = False,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> BatchResult:
+        """FK of N actuated targets (N, n_actuated) in one compiled call.
+
+        Each sample starts from its own guess (``guess`` (N, nq)), from one guess for all
+        ((nq,), default home), or with ``path`` from the last solution found (the first
+        sample, and those before any converged, from ``guess``). Failures do not raise:
+        see :class:`BatchResult`.
+        """
+        QA = np.ascontiguousarray(qa, dtype=np.float64)
+        if QA.ndim != 2 or QA.shape[1] != self.n_actuated:
+            raise InvalidArgument(
+                "actuated values", f"must have shape (N, {self.n_actuated}), got {QA.shape}"
+            )
+        n = len(QA)
+        g, stride = self._batch_guesses(guess, n)
+        q = np.empty((max(n, 1), self.nq))
+        reps = np.zeros(max(n, 1), _REPORT_DTYPE)
+        opt = self._options(tol, max_iter, keep_mode)
+        self._fn["pmc_fk_batch"](
+            self._mp, n, _ptr(QA), _ptr(g), stride, int(path), ctypes.addressof(opt),
+            self._wp, self._iwp, _ptr(q), _ptr(reps),
+        )  # fmt: skip
+        return self._batch_result(q[:n], reps[:n])
+
+    def ik_batch(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        positions: ArrayLike | None = None,
+        rotations: ArrayLike | None = None,
+        guess: ArrayLike | None = None,
+        path: bool = False,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 50,
+        keep_mode: bool = True,
+    ) -> BatchResult:
+        """IK of one frame at N targets: ``positions`` (N, 3) [m] and/or ``rotations``
+        (N, 3, 3), in one compiled call (guesses as :meth:`fk_batch`)."""
+        P = None if positions is None else np.asarray(positions, dtype=float).reshape(-1, 3)
+        R = None if rotations is None else np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+        sizes = {len(a) for a in (P, R) if a is not None}
+        if len(sizes) != 1:
+            raise InvalidArgument("positions, rotations", "give N positions and/or N rotations")
+        n = sizes.pop()
+        joint, placement = self._frame(frame)
+        tasks = np.zeros(max(n, 1), _TASK_DTYPE)
+        tasks["kind"] = _TASKS[(P is not None, R is not None)]
+        tasks["joint"] = joint
+        tasks["frame"] = placement
+        if P is not None:
+            tasks["position"][:n] = P
+        if R is not None:
+            tasks["rotation"][:n] = R.reshape(-1, 9)
+        g, stride = self._batch_guesses(guess, n)
+        q = np.empty((max(n, 1), self.nq))
+        reps = np.zeros(max(n, 1), _REPORT_DTYPE)
+        opt = self._options(tol, max_iter, keep_mode)
+        self._fn["pmc_ik_batch"](
+            self._mp, n, _ptr(tasks), _ptr(g), stride, int(path), ctypes.addressof(opt),
+            self._wp, self._iwp, _ptr(q), _ptr(reps),
+        )  # fmt: skip
+        return self._batch_result(q[:n], reps[:n])
+
+
+def _se3_row(M: Any) -> FloatArray:
+    return np.concatenate([np.asarray(M.rotation).ravel(), np.asarray(M.translation)])
+
+
+__all__ = ["DEFAULT_TOL", "BatchResult", "CoreChain"]
