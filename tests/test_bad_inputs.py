@@ -34,9 +34,11 @@ from pm_pin import (
     rotation_xyz,
     rotation_z,
 )
+from pm_pin.chain.dynamics import ForceProfile
 from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
 from pm_pin.drive import MOTORS, SCREWS, Drive
+from pm_pin.drive.sizing import size_profile
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.model import PsusModel
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
@@ -56,6 +58,23 @@ G_FAR = exp_so3([-0.877, -1.646, -2.034]) @ R_FAR
 #: The platform turning through the torsion singularity (-13.78 deg) at zero tilt.
 S_THROUGH = MECH.ik(rotation_z(np.radians([-10.0, -12.0, -14.0, -16.0])))
 COMMITTED = Path(__file__).resolve().parents[1] / "description"
+
+
+def _profile(field: str, value: float) -> ForceProfile:
+    """A resting force profile of 11 samples with ``value`` put into ``field``, sample 3."""
+    arrs = {
+        "t": np.linspace(0.0, 1.0, 11),
+        "force": np.ones((11, 3)),
+        "s": np.full((11, 3), 0.1),
+        "sdot": np.zeros((11, 3)),
+        "sddot": np.zeros((11, 3)),
+    }
+    arr = arrs[field]
+    if arr.ndim == 1:
+        arr[3] = value
+    else:
+        arr[3, 1] = value
+    return ForceProfile(**arrs)
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 
 
@@ -253,6 +272,36 @@ NUMBERS: list[Case] = [
         lambda: from_rotations([0.0, 2.0, 1.0], np.stack([EYE] * 3)),
         InvalidArgument,
         "increase",
+    ),
+    (
+        "profile-force-nan",
+        lambda: size_profile(_profile("force", np.nan)),
+        InvalidArgument,
+        "profile.force contains NaN or infinity at index (3, 1) (in N)",
+    ),
+    (
+        "profile-rate-inf",
+        lambda: size_profile(_profile("sdot", np.inf)),
+        InvalidArgument,
+        "profile.sdot contains NaN or infinity at index (3, 1) (in m/s)",
+    ),
+    (
+        "profile-travel-nan",
+        lambda: size_profile(_profile("s", np.nan)),
+        InvalidArgument,
+        "profile.s contains NaN or infinity",
+    ),
+    (
+        "profile-time-nan",
+        lambda: size_profile(_profile("t", np.nan)),
+        InvalidArgument,
+        "profile.t contains NaN or infinity at index (3,) (in s)",
+    ),
+    (
+        "profile-times-repeat",
+        lambda: size_profile(_profile("t", 0.2)),
+        InvalidArgument,
+        "profile.t must increase: sample 3 is not after sample 2",
     ),
 ]
 

@@ -28,9 +28,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pm_pin import validate
 from pm_pin._io import write_png
 from pm_pin.drive.drive import Drive
 from pm_pin.drive.stepgen import StepTimingReport, step_timing
+from pm_pin.errors import InvalidArgument
 from pm_pin.palette import leg_colour, warning_colour
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -158,6 +160,26 @@ class SizingReport:
         return "\n".join(lines)
 
 
+#: The fields of a force profile, with their units, in the order they are checked.
+_PROFILE_FIELDS = (("t", "s"), ("s", "m"), ("sdot", "m/s"), ("sddot", "m/s^2"), ("force", "N"))
+
+
+def _check_profile(profile: ForceProfile) -> None:
+    """Refuse a profile with a NaN or infinite entry, or times that do not increase,
+    naming the field and the sample (:class:`~pm_pin.errors.InvalidArgument`)."""
+    n = len(profile.t)
+    for name, unit in _PROFILE_FIELDS:
+        arr = validate.finite_array(getattr(profile, name), f"profile.{name}", unit=unit)
+        if len(arr) != n:
+            raise InvalidArgument(f"profile.{name}", f"has {len(arr)} samples, the times have {n}")
+    steps = np.diff(np.asarray(profile.t, dtype=float))
+    if np.any(steps <= 0.0):
+        k = int(np.argmax(steps <= 0.0))
+        raise InvalidArgument(
+            "profile.t", f"must increase: sample {k + 1} is not after sample {k} [s]"
+        )
+
+
 def size_profile(
     profile: ForceProfile,
     drive: Drive | None = None,
@@ -175,6 +197,7 @@ def size_profile(
         payload_kg: Payload mass [kg], for the report.
     """
     drv = Drive() if drive is None else drive
+    _check_profile(profile)
     n_axes = profile.force.shape[1]
     force = profile.force + drv.rail_friction_force(profile.sdot)
     prof = replace(profile, force=force)
