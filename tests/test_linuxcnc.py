@@ -464,7 +464,7 @@ def test_c_fk_agrees_with_python_warm_start(
     guess = truth + rng.uniform(-2.0, 2.0, truth.shape)
     code, iters, abc = harness.fk(s_m * 1e3, guess)
     assert np.all(code == 0)
-    # the component runs plain Newton from the guess (it refuses, not tracks): compare like with like
+    # the component runs plain Newton from the guess (it refuses rather than tracks)
     py = np.array(
         [
             np.degrees(euler_xyz(mech.fk(s, guess=_deg_pose(g), keep_mode=False)))
