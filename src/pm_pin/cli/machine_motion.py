@@ -15,7 +15,7 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any
 
-from pm_pin.cli._common import Parser, UsageError, finite, number, output_file
+from pm_pin.cli._common import Parser, UsageError, finite, number, output_file, wrote
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
@@ -88,8 +88,8 @@ def _cmd_size(args: argparse.Namespace) -> int:
             else "FAIL: "
             + "; ".join(f"{a.joint}: {a.binding}" for a in report.axes if not a.passed)
         )
-        if args.plot:
-            print(f"wrote {args.plot}")
+    if args.plot:
+        wrote("machine size", args.plot, "forces, torques and margins per actuator")
     return 0 if report.passed else 1
 
 
