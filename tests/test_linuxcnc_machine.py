@@ -1,0 +1,265 @@
+"""LinuxCNC for any machine file: the generated kinematics against independent oracles.
+
+- The generated C (core + machine header + pmm_kins.c) in a host harness, against the
+  Python chain engine (Machine.ik / fk) and, for the delta, LinuxCNC's own
+  lineardeltakins (its Python module, under /usr/bin/python3).
+- Real headless LinuxCNC (integration): the same MDI program on the delta under our
+  component and under lineardeltakins (R = 120 mm, L = 250 mm, the machine file's
+  geometry), joint commands read from HAL (joint.N.motor-pos-cmd) after every move.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import linuxcnc_harness as lh
+import numpy as np
+import pytest
+
+from pm_pin.export import linuxcnc_machine as lm
+from pm_pin.machine.model import Machine
+
+ROOT = Path(__file__).resolve().parents[1]
+DELTA = ROOT / "machines" / "kossel_delta" / "kossel_delta.toml"
+HEXAPOD = ROOT / "machines" / "hexapod" / "hexapod.toml"
+#: lineardeltakins geometry of the delta (machine file's header; checked below).
+DELTA_R_MM, DELTA_L_MM = 120.0, 250.0
+
+
+class Harness:
+    """The generated kinematics compiled into the host harness, one process."""
+
+    def __init__(self, machine: Machine, folder: Path) -> None:
+        if shutil.which("gcc") is None:
+            lh.skip_or_fail("gcc is not installed")
+        name = lm.component_name(machine)
+        folder.mkdir(parents=True, exist_ok=True)
+        for fname, text in lm.core_sources().items():
+            (folder / fname).write_text(text)
+        (folder / "pmm_model.h").write_text(lm.model_header(machine, name))
+        (folder / "pmm_kins.c").write_text(lm.kins_source())
+        (folder / "harness.c").write_text(lm.harness_source(name))
+        exe = folder / "harness"
+        subprocess.run(
+            ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-Wall", "-Werror",
+             "-o", str(exe), "harness.c", "-lm"],
+            cwd=folder, check=True, timeout=120,
+        )  # fmt: skip
+        self.n = machine.n_actuated
+        self.proc = subprocess.Popen(
+            [str(exe)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
+
+    def ask(self, line: str) -> tuple[int, np.ndarray]:
+        assert self.proc.stdin and self.proc.stdout
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        out = self.proc.stdout.readline().split()
+        return int(out[0]), np.array([float(x) for x in out[1:]])
+
+    def ik(self, pose: np.ndarray) -> tuple[int, np.ndarray]:
+        return self.ask("i " + " ".join(repr(float(x)) for x in pose))
+
+    def fk(self, joints: np.ndarray, previous: np.ndarray) -> tuple[int, np.ndarray]:
+        return self.ask("f " + " ".join(repr(float(x)) for x in [*joints, *previous]))
+
+    def close(self) -> None:
+        self.proc.kill()
+        self.proc.wait(timeout=10)
+
+
+def _pose6(machine: Machine, task: np.ndarray) -> np.ndarray:
+    """LinuxCNC's six coordinates [mm, deg] of task coordinates [mm, deg]."""
+    p = np.zeros(6)
+    for k, letter in enumerate(machine.task):
+        p["XYZABC".index(letter)] = task[k]
+    return p
+
+
+def _units(machine: Machine) -> tuple[np.ndarray, np.ndarray]:
+    t = np.array([1e3 if u == "mm" else 180 / math.pi for u in machine.task_units()])
+    j = np.array([1e3 if u == "mm" else 180 / math.pi for u in machine.units()])
+    return t, j
+
+
+@pytest.mark.parametrize("path", [DELTA, HEXAPOD], ids=["delta", "hexapod"])
+def test_harness_matches_the_chain_engine(path: Path, tmp_path: Path) -> None:
+    """IK and warm FK of the generated C agree with the Python chain engine on a walk of
+    poses, and FK refuses joints past their limits and IK an unreachable pose."""
+    m = Machine.load(path)
+    tu, ju = _units(m)
+    h = Harness(m, tmp_path)
+    try:
+        rng = np.random.default_rng(3)
+        home = m.home_task * tu
+        step = np.array([8.0 if k in "XYZ" else 2.0 for k in m.task])
+        task, q, prev = home.copy(), m.cm.q_home, _pose6(m, home)
+        for _ in range(12):
+            task = home + np.clip(task - home + rng.uniform(-1, 1, len(task)) * step, -30, 30)
+            status, joints = h.ik(_pose6(m, task))
+            q = m.ik_q(task / tu, q)
+            want = m.from_joint(m.cm.actuated(q)) * ju
+            assert status == 0
+            np.testing.assert_allclose(joints, want, atol=1e-7, rtol=0)
+            status, pose = h.fk(joints, prev)
+            assert status == 0
+            np.testing.assert_allclose(pose, _pose6(m, task), atol=1e-7, rtol=0)
+            prev = pose
+        low = m.limits.lower * ju
+        status, _ = h.fk(low - 1.0, prev)  # 1 mm below every limit
+        assert status == lm.PMM_E_LIMIT
+        status, _ = h.ik(_pose6(m, home + 1000.0))  # a metre away
+        assert status != 0
+    finally:
+        h.close()
+
+
+def _lineardeltakins(calls: list[str]) -> list[list[float]]:
+    """Results of LinuxCNC's lineardeltakins Python module (R, L of the delta)."""
+    code = (
+        "import json, sys, lineardeltakins as k\n"
+        f"k.set_geometry({DELTA_R_MM}, {DELTA_L_MM})\n"
+        "print(json.dumps([list(eval('k.' + c)) for c in json.loads(sys.stdin.read())]))\n"
+    )
+    try:
+        out = subprocess.run(
+            ["/usr/bin/python3", "-c", code], input=json.dumps(calls), capture_output=True,
+            text=True, timeout=60, check=True,
+        )  # fmt: skip
+    except (FileNotFoundError, subprocess.CalledProcessError) as exc:
+        lh.skip_or_fail(f"LinuxCNC's lineardeltakins Python module is unavailable: {exc}")
+    result: list[list[float]] = json.loads(out.stdout)
+    return result
+
+
+def test_delta_harness_matches_lineardeltakins(tmp_path: Path) -> None:
+    """The delta's generated IK and FK agree with lineardeltakins to 1e-6 mm: its joint 0
+    at 90 deg, joint 1 at 210 deg, joint 2 at 330 deg (counter-clockwise seen from +Z;
+    the man page says 'clockwise') are the machine file's carriages 1, 2, 3."""
+    m = Machine.load(DELTA)
+    home = m.home_actuated * 1e3
+    assert home == pytest.approx([math.sqrt(DELTA_L_MM**2 - DELTA_R_MM**2)] * 3, abs=1e-9)
+    poses = [(0, 0, 0), (40, 0, 0), (0, 40, 0), (-30, -20, 30), (25, -35, -50), (10, 20, -30)]
+    theirs = _lineardeltakins([f"inverse({x}, {y}, {z})" for x, y, z in poses])
+    h = Harness(m, tmp_path)
+    try:
+        prev = np.zeros(6)
+        for pose, joints_ref in zip(poses, theirs, strict=True):
+            status, joints = h.ik(np.array([*pose, 0, 0, 0], dtype=float))
+            assert status == 0
+            np.testing.assert_allclose(joints, joints_ref, atol=1e-6, rtol=0)
+            status, back = h.fk(np.array(joints_ref), prev)
+            assert status == 0
+            np.testing.assert_allclose(back[:3], pose, atol=1e-6, rtol=0)
+            prev = back
+        # the towers: moving towards 90, 210, 330 deg raises joint 0, 1, 2 the most
+        for k, ang in enumerate((90, 210, 330)):
+            a = math.radians(ang)
+            status, joints = h.ik(np.array([40 * math.cos(a), 40 * math.sin(a), 0, 0, 0, 0]))
+            assert status == 0 and int(np.argmax(joints)) == k
+    finally:
+        h.close()
+
+
+# ------------------------------------------------------------- real LinuxCNC
+COMP = "pmpinmtest"
+
+
+def _run_linuxcnc(folder: Path, n_joints: int, mdi: list[str], comp: bool) -> dict[str, Any]:
+    """One headless LinuxCNC run of ``folder/COMP.ini`` with our driver; its result."""
+    missing = lh.linuxcnc_missing()
+    if missing:
+        lh.skip_or_fail(missing)
+    driver = Path(lm.__file__).with_name("linuxcnc_machine_driver.py")
+    display = folder / "display.sh"
+    display.write_text(f'#!/bin/sh\nexec /usr/bin/python3 -P "{driver}"\n')
+    display.chmod(0o755)
+    (folder / "plan.json").write_text(json.dumps({"timeout_s": 30, "joints": n_joints, "mdi": mdi}))
+    installed = lh.MODULES / f"{COMP}.so"
+    with lh.exclusive(), lh.rtapi_user() as user:
+        if os.path.exists(lh.GLOBAL_LOCK):
+            if lh.proc_running({"rtapi_app", "milltask", "linuxcncsvr"}):
+                lh.skip_or_fail(f"another LinuxCNC is running ({lh.GLOBAL_LOCK} exists)")
+            os.unlink(lh.GLOBAL_LOCK)
+        fifo_dir = Path(tempfile.mkdtemp(prefix="pm_pin-rtapi-", dir="/tmp"))
+        os.chown(fifo_dir, user.pw_uid, user.pw_gid)
+        fifo = str(fifo_dir / "rtapi_fifo")
+        log = folder / "linuxcnc.log"
+        proc = None
+        try:
+            if comp:
+                subprocess.run(
+                    ["nice", "halcompile", "--install", f"{COMP}.comp"], cwd=folder, check=True,
+                    capture_output=True, timeout=300,
+                )  # fmt: skip
+            env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+            env.update(
+                RTAPI_UID=str(user.pw_uid), RTAPI_FIFO_PATH=fifo,
+                PM_PIN_LCNC_PLAN=str(folder / "plan.json"),
+                PM_PIN_LCNC_RESULT=str(folder / "result.json"),
+            )  # fmt: skip
+            with open(log, "wb") as out:
+                proc = subprocess.Popen(
+                    ["nice", "linuxcnc", "-r", str(folder / f"{COMP}.ini")], cwd=folder,
+                    env=env, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )  # fmt: skip
+                t0 = time.monotonic()
+                try:
+                    rc = proc.wait(timeout=150)
+                except subprocess.TimeoutExpired:
+                    rc = None
+                elapsed = time.monotonic() - t0
+        finally:
+            if proc is not None:
+                lh.stop(proc, f"RTAPI_FIFO_PATH={fifo}")
+            if os.path.exists(lh.GLOBAL_LOCK) and not lh.proc_running({"rtapi_app", "milltask"}):
+                os.unlink(lh.GLOBAL_LOCK)
+            installed.unlink(missing_ok=True)
+            shutil.rmtree(fifo_dir, ignore_errors=True)
+    text = log.read_text(errors="replace")
+    if rc is None:
+        pytest.fail(f"LinuxCNC did not finish in 150 s; log:\n{text[-3000:]}")
+    result_file = folder / "result.json"
+    if not result_file.exists():
+        pytest.fail(f"the driver wrote no result (rc {rc}); log:\n{text[-3000:]}")
+    result: dict[str, Any] = json.loads(result_file.read_text())
+    result.update(rc=rc, log=text, elapsed_s=elapsed)
+    if not result.get("ok"):
+        pytest.fail(f"driver failed: {result.get('fatal')}\nlog:\n{text[-3000:]}")
+    return result
+
+
+@pytest.mark.integration
+def test_delta_in_linuxcnc_matches_lineardeltakins(tmp_path: Path) -> None:
+    """The same MDI program in real LinuxCNC, our component vs lineardeltakins on the same
+    INI and HAL: every move's joint commands (HAL joint.N.motor-pos-cmd) agree to 1e-6 mm,
+    and the commanded task position is the program's."""
+    m = Machine.load(DELTA)
+    box = lm.axis_box(m)
+    mdi = lm.program_lines(m, box)
+    ours, theirs = tmp_path / "ours", tmp_path / "theirs"
+    lm.write_machine_linuxcnc(m, ours, name=COMP, display="./display.sh", box=box)
+    lm.write_machine_linuxcnc(
+        m, theirs, name=COMP, display="./display.sh", box=box, kinematics="lineardeltakins",
+        kinematics_setup=[f"setp lineardeltakins.R {DELTA_R_MM}",
+                          f"setp lineardeltakins.L {DELTA_L_MM}"],
+    )  # fmt: skip
+    a = _run_linuxcnc(ours, 3, mdi, comp=True)
+    b = _run_linuxcnc(theirs, 3, mdi, comp=False)
+    assert a["errors"] == [] and b["errors"] == []
+    assert len(a["moves"]) == len(b["moves"]) == len(mdi) >= 5
+    for mine, ref, line in zip(a["moves"], b["moves"], mdi, strict=True):
+        np.testing.assert_allclose(mine["motor_pos_cmd"], ref["motor_pos_cmd"], atol=1e-6, rtol=0)
+        target = [float(w[1:]) for w in line.split()[1:]]
+        np.testing.assert_allclose(mine["task_cmd"][:3], target, atol=1e-9, rtol=0)
+    spread = np.ptp([mv["motor_pos_cmd"] for mv in a["moves"]], axis=0)
+    assert np.all(spread > 10.0)  # the poses do move every joint
