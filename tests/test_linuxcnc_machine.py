@@ -247,15 +247,17 @@ def test_delta_in_linuxcnc_matches_lineardeltakins(tmp_path: Path) -> None:
     box = lm.axis_box(m)
     mdi = lm.program_lines(m, box)
     ours, theirs = tmp_path / "ours", tmp_path / "theirs"
-    lm.write_machine_linuxcnc(m, ours, name=COMP, display="./display.sh", box=box)
+    common: dict[str, Any] = {"name": COMP, "display": "./display.sh", "box": box}
+    common["steppers"] = False  # joints looped back: only the kinematics differ
+    lm.write_machine_linuxcnc(m, ours, **common)
     lm.write_machine_linuxcnc(
-        m, theirs, name=COMP, display="./display.sh", box=box, kinematics="lineardeltakins",
+        m, theirs, **common, kinematics="lineardeltakins",
         kinematics_setup=[f"setp lineardeltakins.R {DELTA_R_MM}",
                           f"setp lineardeltakins.L {DELTA_L_MM}"],
     )  # fmt: skip
     a = _run_linuxcnc(ours, 3, mdi, comp=True)
     b = _run_linuxcnc(theirs, 3, mdi, comp=False)
-    assert a["errors"] == [] and b["errors"] == []
+    assert a["errors"] == [] and b["errors"] == [], (a["errors"], b["errors"])
     assert len(a["moves"]) == len(b["moves"]) == len(mdi) >= 5
     for mine, ref, line in zip(a["moves"], b["moves"], mdi, strict=True):
         np.testing.assert_allclose(mine["motor_pos_cmd"], ref["motor_pos_cmd"], atol=1e-6, rtol=0)

@@ -68,9 +68,11 @@ SOLVE_TOL = 1e-12
 MAX_ITER = 50
 #: How far [mm or deg] the forward kinematics accepts joints outside their limits.
 FK_LIMIT_MARGIN = 1e-3
-#: Servo and base periods of the generated INI [ns].
+#: Servo period and the longest base period of the generated INI [ns].
 SERVO_PERIOD_NS = 1_000_000
 BASE_PERIOD_NS = 50_000
+#: Step generators' speed headroom over the joints' limits.
+STEPGEN_HEADROOM = 1.25
 _LETTERS = "XYZABC"
 #: Error code of the generated kinematics: a joint outside its limits (1..5: enum pmc_status).
 PMM_E_LIMIT = 6
@@ -715,6 +717,14 @@ def ini_source(
     axis_v = float(np.min(vmax / gain))
     axis_a = float(np.min(amax / gain))
     linear = any(k in "XYZ" for k in machine.task)
+    # a step and a space take one base period each: 2 periods per step at the fastest joint
+    rate = max(STEPGEN_HEADROOM * x.max_velocity * x.drive.scale for x in machine.actuators)
+    base_ns = int(min(BASE_PERIOD_NS, math.floor(1e9 / (2.2 * rate) / 1000.0) * 1000))
+    if base_ns < 5000:
+        raise ValueError(
+            f"the fastest joint needs {rate:.0f} steps/s: a base period of {base_ns} ns, "
+            "below 5000 ns (use fewer microsteps or a lower max_velocity)"
+        )
     out = [
         f"""# pm_pin: LinuxCNC 2.9 configuration of machine {machine.name!r}
 # (pm-pin machine export linuxcnc); regenerate rather than edit.
@@ -744,7 +754,8 @@ PARAMETER_FILE = {name}.var
 [EMCMOT]
 EMCMOT = motmod
 COMM_TIMEOUT = 1.0
-BASE_PERIOD = {BASE_PERIOD_NS}
+# [ns]: 2 base periods per step at {rate:.0f} steps/s (the fastest joint, with headroom)
+BASE_PERIOD = {base_ns}
 SERVO_PERIOD = {SERVO_PERIOD_NS}
 
 [EMCIO]
@@ -797,8 +808,8 @@ MIN_LIMIT = {_ini(a.lower * u)}
 MAX_LIMIT = {_ini(a.upper * u)}
 MAX_VELOCITY = {_ini(a.max_velocity * u)}
 MAX_ACCELERATION = {_ini(a.max_acceleration * u)}
-STEPGEN_MAXVEL = {_ini(1.25 * a.max_velocity * u)}
-STEPGEN_MAXACCEL = {_ini(1.25 * a.max_acceleration * u)}
+STEPGEN_MAXVEL = {_ini(STEPGEN_HEADROOM * a.max_velocity * u)}
+STEPGEN_MAXACCEL = {_ini(STEPGEN_HEADROOM * a.max_acceleration * u)}
 # [steps/{machine.units()[i]}] = full steps/rev x microsteps / lead
 SCALE = {_ini(scale)}
 FERROR = 1.0
@@ -816,11 +827,14 @@ HOME_SEQUENCE = 0
     return "".join(out)
 
 
-def hal_source(machine: Machine, name: str, kinematics_setup: Sequence[str] = ()) -> str:
+def hal_source(
+    machine: Machine, name: str, kinematics_setup: Sequence[str] = (), steppers: bool = True
+) -> str:
     """The HAL file text: motion, the kinematics and one simulated stepper per joint.
 
     ``kinematics_setup``: HAL lines after loading the kinematics (e.g. another module's
-    ``setp``).
+    ``setp``). ``steppers=False``: each joint's command looped back as its feedback, no
+    step generator (a kinematics check that a loaded, non-realtime host cannot upset).
     """
     n = machine.n_actuated
     out = [
@@ -829,12 +843,21 @@ def hal_source(machine: Machine, name: str, kinematics_setup: Sequence[str] = ()
         *(line + "\n" for line in kinematics_setup),
         "loadrt [EMCMOT]EMCMOT base_period_nsec=[EMCMOT]BASE_PERIOD "
         "servo_period_nsec=[EMCMOT]SERVO_PERIOD num_joints=[KINS]JOINTS\n",
-        f"loadrt stepgen step_type={','.join(['0'] * n)}\n\n",
-        "addf stepgen.make-pulses base-thread\naddf stepgen.capture-position servo-thread\n"
-        "addf motion-command-handler servo-thread\naddf motion-controller servo-thread\n"
-        "addf stepgen.update-freq servo-thread\n",
     ]
-    for i in range(n):
+    if not steppers:
+        out.append(
+            "addf motion-command-handler servo-thread\naddf motion-controller servo-thread\n"
+        )
+        for i in range(n):
+            out.append(f"net j{i}-pos joint.{i}.motor-pos-cmd => joint.{i}.motor-pos-fb\n")
+    else:
+        out.append(
+            f"loadrt stepgen step_type={','.join(['0'] * n)}\n\n"
+            "addf stepgen.make-pulses base-thread\naddf stepgen.capture-position servo-thread\n"
+            "addf motion-command-handler servo-thread\naddf motion-controller servo-thread\n"
+            "addf stepgen.update-freq servo-thread\n"
+        )
+    for i in range(n if steppers else 0):
         out.append(
             f"""
 # Joint {i} ({machine.actuators[i].joint}): loop closed on the step generator's count
@@ -896,6 +919,7 @@ def write_machine_linuxcnc(
     kinematics: str | None = None,
     kinematics_setup: Sequence[str] = (),
     box: tuple[FloatArray, FloatArray] | None = None,
+    steppers: bool = True,
 ) -> list[Path]:
     """Write the LinuxCNC configuration of a machine into ``out_dir`` (module docstring).
 
@@ -915,6 +939,8 @@ def write_machine_linuxcnc(
             ``lineardeltakins``, to compare with it on the same configuration).
         kinematics_setup: HAL lines after ``loadrt [KINS]KINEMATICS``.
         box: Axis limits [mm, deg] (default :func:`axis_box`).
+        steppers: Simulated step generators (default), else joints looped back
+            (:func:`hal_source`).
 
     Returns:
         The paths written.
@@ -930,7 +956,7 @@ def write_machine_linuxcnc(
         out / "pmm_model.h": model_header(m, nm),
         out / "pmm_kins.c": kins_source(),
         out / f"{nm}.ini": ini_source(m, nm, b, display, kinematics),
-        out / f"{nm}.hal": hal_source(m, nm, kinematics_setup),
+        out / f"{nm}.hal": hal_source(m, nm, kinematics_setup, steppers),
         out / f"{nm}.ngc": program_source(m, b),
         out / f"{nm}.tbl": "; pm_pin: no tools\n",
     }

@@ -34,6 +34,8 @@ def main() -> int:
     timeout = float(plan.get("timeout_s", 20.0))
     n = int(plan["joints"])
     st, cmd, err = lc.stat(), lc.command(), lc.error_channel()
+    halcomp = hal.component(f"pm-pin-mdriver-{os.getpid()}")  # hal.get_value() needs one
+    halcomp.ready()
     errors: list[str] = []
 
     def drain() -> list[str]:
