@@ -213,6 +213,17 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_linuxcnc(args: argparse.Namespace) -> int:
+    from pm_pin.export.linuxcnc_machine import component_name, write_machine_linuxcnc
+
+    m = _load(args)
+    paths = write_machine_linuxcnc(m, args.dir, name=args.name)
+    name = args.name or component_name(m)
+    print(f"machine export linuxcnc: wrote {len(paths)} files to {args.dir}")
+    print(f"  sudo halcompile --install {args.dir}/{name}.comp && linuxcnc {args.dir}/{name}.ini")
+    return 0
+
+
 def _cmd_chain_export_mjcf(args: argparse.Namespace) -> int:
     from pm_pin.chain.model import ChainModel
     from pm_pin.export.mjcf_chain import write_chain_mjcf
@@ -315,6 +326,13 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     e.add_argument("machine", metavar="MACHINE.toml", help="the machine file")
     e.add_argument("file", metavar="FILE", help="the MJCF file to write")
     e.set_defaults(func=_cmd_export_mjcf)
+    e = esub.add_parser(
+        "linuxcnc", help="LinuxCNC 2.9: kinematics component on the C core, HAL, INI"
+    )
+    e.add_argument("machine", metavar="MACHINE.toml", help="the machine file")
+    e.add_argument("dir", metavar="DIR", help="the folder to write")
+    e.add_argument("--name", default=None, help="component name (default: <machine>_kins)")
+    e.set_defaults(func=_cmd_export_linuxcnc)
 
     from pm_pin.cli import machine_motion, machine_workspace
 

@@ -1,0 +1,99 @@
+"""Benchmark of the generated any-machine LinuxCNC kinematics, timed in C (targets, hexapod:
+inverse <= 2 us, warm forward <= 10 us per call).
+
+Builds the host harness of :func:`pm_pin.export.linuxcnc_machine.harness_source` (the
+component's own C: the core, the generated model header, pmm_kins.c) with gcc -O2 and
+-Os (LinuxCNC builds modules with -Os), and prints per call, CPU time (fair on a loaded
+host), the median of repeated runs: IK warm and FK warm (each call at the same pose,
+from its own last solution: the converged check plus both working-mode checks), and in
+the same run the floor,
+the bare tree FK (pmc_forward) of the same model; then the Python chain engine's
+Machine.ik / fk per call beside it.
+
+    python benchmarks/linuxcnc_machine_kins.py [--machine machines/hexapod/hexapod.toml]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pm_pin.export import linuxcnc_machine as lm
+from pm_pin.machine.model import Machine
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Build, time and print; 0 when every call succeeded."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--machine", default=str(ROOT / "machines/hexapod/hexapod.toml"))
+    ap.add_argument("--calls", type=int, default=20000)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    if shutil.which("gcc") is None:
+        print("gcc not found")
+        return 1
+    m = Machine.load(args.machine)
+    name = lm.component_name(m)
+    tu = np.array([1e3 if u == "mm" else 180 / np.pi for u in m.task_units()])
+    home = m.home_task * tu
+    pose = np.zeros(6)
+    for k, letter in enumerate(m.task):
+        pose["XYZABC".index(letter)] = home[k] + (5.0 if letter in "XYZ" else 2.0)
+    line = f"t {args.calls} " + " ".join(repr(float(x)) for x in pose) + "\n"
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        for fname, text in lm.core_sources().items():
+            (d / fname).write_text(text)
+        (d / "pmm_model.h").write_text(lm.model_header(m, name))
+        (d / "pmm_kins.c").write_text(lm.kins_source())
+        (d / "h.c").write_text(lm.harness_source(name))
+        for opt in ("-O2", "-Os"):
+            exe = d / f"h{opt}"
+            subprocess.run(
+                ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", opt, "-o", str(exe), "h.c", "-lm"],
+                cwd=d,
+                check=True,
+            )
+            rows = []
+            for _ in range(args.repeats):
+                out = subprocess.run([str(exe)], input=line, capture_output=True, text=True)
+                f = out.stdout.split()
+                if int(f[0]) != 0:
+                    print(f"a call failed: {out.stdout}")
+                    return 1
+                rows.append([float(x) for x in f[1:4]])
+            ik, fk, tree = np.median(rows, axis=0)
+            print(
+                f"{m.name} {opt}: IK {ik:.2f} us, warm FK {fk:.2f} us per call "
+                f"(floor: tree FK {tree:.2f} us; CPU time, median of {args.repeats})"
+            )
+    task = home / tu + np.where([k in "XYZ" for k in m.task], 5e-3, np.radians(2.0))
+    q = m.ik_q(task)
+    qa = m.from_joint(m.cm.actuated(q))
+    n = 300
+    t0 = time.process_time()
+    for _ in range(n):
+        m.ik_q(task, q)
+    t_ik = (time.process_time() - t0) / n
+    t0 = time.process_time()
+    for _ in range(n):
+        m.fk_q(qa, q)
+    t_fk = (time.process_time() - t0) / n
+    print(
+        f"{m.name} Python chain engine (Machine.ik_q / fk_q, warm): "
+        f"IK {1e6 * t_ik:.1f} us, FK {1e6 * t_fk:.1f} us per call"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
