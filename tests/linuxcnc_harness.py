@@ -17,6 +17,14 @@ running; every wait has a timeout. It installs its component under the name
 ``pmpintest`` so that a ``pmpinkins`` the user installed is not overwritten,
 and removes it afterwards.
 
+Every run loads the driver's sampler (:func:`pm_pin.export.linuxcnc_driver.sampler_hal_source`,
+a further ``HALFILE``), so that the driver reports commands and feedback of one
+servo cycle; :func:`rows` turns a program step's rows into arrays. Unless told
+otherwise, the run's following-error limits are those of
+:func:`pm_pin.export.linuxcnc.non_realtime_ferror_mm`: the tests run on shared
+hosts without a realtime kernel, and check where the machine goes, not how
+tightly it tracks in real time.
+
 Set ``PM_PIN_REQUIRE_LINUXCNC=1`` (CI does) to turn the skips for a missing
 LinuxCNC, gcc or root into failures.
 """
@@ -37,9 +45,11 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from pm_pin.export import linuxcnc as lcnc
+from pm_pin.export import linuxcnc_driver
 
 REQUIRE = os.environ.get("PM_PIN_REQUIRE_LINUXCNC", "") not in ("", "0")
 COMP = "pmpintest"
@@ -47,6 +57,7 @@ RTAPI_USER = "pmpin"
 GLOBAL_LOCK = "/tmp/linuxcnc.lock"
 TEST_LOCK = "/tmp/pm_pin-linuxcnc-test.lock"
 MODULES = Path("/usr/lib/linuxcnc/modules")
+SAMPLER_HAL = "sampler.hal"
 LCNC_PROCESSES = {"rtapi_app", "milltask", "linuxcncsvr", "io", "halcmd", "linuxcnc", "realtime"}
 
 
@@ -172,7 +183,9 @@ def run_linuxcnc(
 
     ``steps`` and ``pins`` as in :mod:`pm_pin.export.linuxcnc_driver`; ``config``
     goes to :func:`pm_pin.export.linuxcnc.write_linuxcnc_config` (the component
-    is always named ``pmpintest`` and the display is the driver).
+    is always named ``pmpintest``, the display is the driver and the sampler's
+    HAL file is added; ``ferror_mm`` and ``min_ferror_mm`` default to
+    :func:`~pm_pin.export.linuxcnc.non_realtime_ferror_mm` of the limits).
     """
     missing = linuxcnc_missing()
     if missing:
@@ -186,7 +199,17 @@ def run_linuxcnc(
         display = folder / "display.sh"
         display.write_text(f'#!/bin/sh\nexec /usr/bin/python3 -P "{driver}" "$@"\n')
         display.chmod(0o755)
-        lcnc.write_linuxcnc_config(folder, name=COMP, display=str(display), **config)
+        if "ferror_mm" not in config:
+            limits = config.get("limits") or lcnc.machine_limits(
+                config.get("params"), config.get("drive")
+            )
+            ferror = lcnc.non_realtime_ferror_mm(limits)
+            config.update(ferror_mm=ferror, min_ferror_mm=ferror)
+        (folder / SAMPLER_HAL).write_text(linuxcnc_driver.sampler_hal_source(COMP))
+        halfiles = [*config.pop("halfiles", ()), SAMPLER_HAL]
+        lcnc.write_linuxcnc_config(
+            folder, name=COMP, display=str(display), halfiles=halfiles, **config
+        )
         plan = {"timeout_s": timeout_s, "pins": pins, "steps": steps}
         (folder / "plan.json").write_text(json.dumps(plan))
         installed = MODULES / f"{COMP}.so"
@@ -234,3 +257,14 @@ def run_linuxcnc(
         result: dict[str, Any] = json.loads(result_file.read_text())
         result.update(rc=rc, log=text, elapsed_s=elapsed, folder=str(folder))
         return result
+
+
+def rows(step: dict[str, Any]) -> dict[str, np.ndarray]:
+    """A program step's rows by field: ``cycle`` (n,) [servo cycles], the rest (n, 3) or (n,)."""
+    table = np.array(step["rows"], dtype=float)
+    out: dict[str, np.ndarray] = {}
+    k = 0
+    for name, width in linuxcnc_driver.ROW_FIELDS:
+        out[name] = table[:, k] if width == 1 else table[:, k : k + width]
+        k += width
+    return out

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from linuxcnc_harness import COMP, run_linuxcnc
+from linuxcnc_harness import COMP, rows, run_linuxcnc
 
 import pm_pin
 from pm_pin.calibration import SimulatedMachine, calibrate, random_machine
@@ -61,16 +61,10 @@ def cal_run(
     )
     (folder / "plan.ngc").write_text(plan_gcode(small, 480.0, dwell_s=0.2))
     steps: list[dict[str, Any]] = [{"mdi": m} for m in MDI_MOVES]
-    steps.append({"program": str(folder / "plan.ngc"), "sample_hz": 20})
-    # generous following errors: the run checks where the moves land (see test_linuxcnc)
+    steps.append({"program": str(folder / "plan.ngc"), "every": 20})  # a row every 20 ms
+    # following-error limits for a busy host: the harness's (see test_linuxcnc)
     result = run_linuxcnc(
-        folder,
-        steps,
-        [f"{COMP}.fk-fail-count-homed"],
-        timeout_s=30.0,
-        params=calibrated,
-        ferror_mm=20.0,
-        min_ferror_mm=10.0,
+        folder, steps, [f"{COMP}.fk-fail-count-homed"], timeout_s=30.0, params=calibrated
     )
     result["small_plan"] = small.angles_deg.tolist()
     return result
@@ -104,6 +98,7 @@ def test_calibrated_linuxcnc_commands_the_as_built_joints(
         worst = max(worst, float(err))
         assert err <= TOL_MM, f"{command}: LinuxCNC joints off the calibrated model by {err:.3g} mm"
         assert np.abs(np.array(step["joint_fb_mm"]) - expect).max() <= step_mm
+        assert step["fk_joint_mm"] == step["joint_fb_mm"]  # feedback of one servo cycle
     # and they are not the design's joints: the calibration changed what is commanded
     assert np.abs(_joints_mm(calibrated, np.zeros(3)) - design).max() > 10 * TOL_MM
     print(f"largest LinuxCNC joint error against the calibrated closed form: {worst:.2e} mm")
@@ -114,9 +109,11 @@ def test_calibration_plan_program_runs_on_the_calibrated_machine(
 ) -> None:
     step = next(s for s in cal_run["steps"] if "program" in s)
     assert step["errors"] == []
-    cmd = np.array([s["axis_cmd_deg"] for s in step["samples"]])
+    r = rows(step)
+    cmd = r["axis_cmd_deg"]
+    assert np.all(np.diff(r["cycle"]) == 20)  # none lost
     visited = np.array(cal_run["small_plan"])
-    # the program passed near every planned pose (sampled at 20 Hz while it dwelt there)
+    # the program passed near every planned pose (a row every 20 ms while it dwelt there)
     for a in visited:
         assert np.min(np.abs(cmd - a).max(axis=1)) < 0.05, a
     assert np.abs(np.array(step["axis_fb_deg"])).max() < 1e-3  # back home

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from linuxcnc_harness import run_linuxcnc
+from linuxcnc_harness import rows, run_linuxcnc
 
 from pm_pin import Mechanism
 from pm_pin.drive import Drive
@@ -17,7 +17,9 @@ from pm_pin.planning import paper_path, time_optimal
 from pm_pin.rotations import euler_xyz
 
 SEGMENT_S = 0.01
-WINDOW_S = 0.1  # [s] where in time a status sample may lie
+#: [s] where in the plan's time a row's joint command may lie: the cubic interpolator's
+#: two-cycle delay and the planner's rounding of segment ends to whole cycles.
+WINDOW_S = 0.005
 
 
 @pytest.fixture(scope="module")
@@ -82,20 +84,17 @@ def test_linuxcnc_runs_the_plan_on_time(
     program = folder / "plan.ngc"
     program.write_text(gcode_program(plan.timing, mech, SEGMENT_S))
     limits = limits_for_plan(plan.timing, mech, machine_limits(), segment_s=SEGMENT_S)
-    # following-error limits as in test_linuxcnc: a loaded machine without a realtime kernel
-    result = run_linuxcnc(
-        folder,
-        [{"program": str(program), "sample_hz": 1000}],
-        [],
-        limits=limits,
-        ferror_mm=20.0,
-        min_ferror_mm=10.0,
-    )
+    # following-error limits for a busy host without a realtime kernel: the harness's
+    result = run_linuxcnc(folder, [{"program": str(program), "every": 1}], [], limits=limits)
     assert result["ok"], result.get("fatal", "") + result["log"][-2000:]
     step = result["steps"][0]
     assert step["errors"] == []
-    t = np.array([s["t"] for s in step["samples"]])
-    joints = np.array([s["joint_cmd_mm"] for s in step["samples"]])
+    r = rows(step)
+    # LinuxCNC's clock is its servo cycle (the planner advances one period a cycle, late
+    # or not): time from the cycle numbers of the rows, every one of them present
+    assert np.all(np.diff(r["cycle"]) == 1) and result["sampler"]["gaps"] == 0
+    t = (r["cycle"] - r["cycle"][0]) * limits.servo_period_ns * 1e-9
+    joints = r["joint_cmd_mm"]
     start = mech.ik(plan.path.rotations([0.0]))[0] * 1e3
     goal = mech.ik(plan.path.rotations([1.0]))[0] * 1e3
     moving = np.flatnonzero(np.abs(joints - start).max(axis=1) > 1e-6)
@@ -103,10 +102,8 @@ def test_linuxcnc_runs_the_plan_on_time(
     assert len(moving) and len(there)
     t0, t1 = t[moving[0]], t[there[0]]
     elapsed = t1 - t0
-    # The joint commands lie on the plan's joint path. Where on it, in time, a sample is can
-    # be read only roughly: LinuxCNC's status is refreshed every task cycle (10 ms) and stamped
-    # when the driver polls it, late by as much as the (shared, not realtime) machine delays
-    # it; the elapsed time above checks the timing.
+    # The joint commands lie on the plan's joint path, each within a few cycles of where
+    # the plan has it at that row's time (host delays do not enter: time is cycles).
     tau = np.linspace(0.0, plan.duration, 20_001)
     planned = mech.ik(plan.timing.trajectory_at(tau).R) * 1e3
     worst = 0.0
@@ -117,7 +114,7 @@ def test_linuxcnc_runs_the_plan_on_time(
         f"\nLinuxCNC: {elapsed:.4f} s against the plan's {plan.duration:.4f} s; joint commands "
         f"within {worst * 1e3:.1f} um of the plan's joint path"
     )
-    assert elapsed == pytest.approx(plan.duration, rel=0.03, abs=0.005)
+    assert elapsed == pytest.approx(plan.duration, rel=0.0, abs=WINDOW_S)
     assert worst <= 1.0 / Drive().steps_per_mm  # one step, 5 um
     fb = np.array(step["joint_fb_mm"])
     assert np.abs(fb - goal).max() <= 1.0 / Drive().steps_per_mm

@@ -31,13 +31,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from linuxcnc_harness import COMP, run_linuxcnc
+from linuxcnc_harness import COMP, rows, run_linuxcnc
 from linuxcnc_harness import skip_or_fail as _skip_or_fail
 
 import pm_pin
 from pm_pin.drive import Drive, StepGenerator
 from pm_pin.errors import ConvergenceError, InvalidParameters, NotAssemblable
 from pm_pin.export import linuxcnc as lcnc
+from pm_pin.export import linuxcnc_driver
 from pm_pin.psus import ckernel
 from pm_pin.psus.closed_form import LegStatus
 from pm_pin.rotations import (
@@ -127,6 +128,42 @@ def test_hal_closes_the_loop_on_stepgen_feedback(config: tuple[Path, list[Path]]
         assert re.search(rf"stepgen\.{i}\.position-fb => joint\.{i}\.motor-pos-fb", hal)
         assert re.search(rf"joint\.{i}\.motor-pos-cmd => stepgen\.{i}\.position-cmd", hal)
         assert f"setp stepgen.{i}.position-scale [JOINT_{i}]SCALE" in hal
+
+
+def test_further_hal_files_follow_the_generated_one(tmp_path: Path) -> None:
+    lcnc.write_linuxcnc_config(tmp_path, halfiles=["pinout.hal", "sampler.hal"])
+    text = (tmp_path / "pm_pin.ini").read_text()
+    hal = text[text.index("[HAL]") : text.index("[KINS]")]
+    files = re.findall(r"^HALFILE = (\S+)$", hal, re.M)
+    assert files == ["pm_pin.hal", "pinout.hal", "sampler.hal"]
+    with pytest.raises(ValueError, match="HAL file"):
+        lcnc.write_linuxcnc_config(tmp_path, halfiles=["a.hal\nDISPLAY = x"])
+
+
+def test_sampler_records_every_pin_once_in_its_own_column() -> None:
+    text = linuxcnc_driver.sampler_hal_source("pmpinkins", depth=64)
+    cfg = re.search(r"loadrt sampler depth=64 cfg=(\w+)", text).group(1)  # type: ignore[union-attr]
+    widths = sum(w for _, w in linuxcnc_driver.ROW_FIELDS) - 1  # less the cycle number
+    assert len(cfg) == widths + 1 <= 21  # and the mark; LinuxCNC's HAL_STREAM_MAX_PINS
+    nets = re.findall(r"^net (\S+) (\S+)? ?=> sampler\.0\.pin\.(\d+)$", text, re.M)
+    assert [int(col) for *_, col in nets] == list(range(len(cfg)))
+    sources = [src for _, src, _ in nets]
+    assert sources[-1] == "" and len(set(sources[:-1])) == len(cfg) - 1
+    assert {"joint.2.pos-fb", "axis.c.pos-cmd", "pmpinkins.fk-joint-2", "pmpinkins.fk-c"} <= set(
+        sources
+    )
+    assert text.index("loadrt sampler") < text.index("addf sampler.0 servo-thread")
+
+
+def test_non_realtime_following_error_is_the_joint_speed_times_the_stall() -> None:
+    lim = lcnc.machine_limits()
+    assert lcnc.non_realtime_ferror_mm(lim) == pytest.approx(80.0)  # 80 mm/s for 1 s
+    assert lcnc.non_realtime_ferror_mm(lim, stall_s=0.25) == pytest.approx(20.0)
+    with pytest.raises(ValueError, match="stall_s"):
+        lcnc.non_realtime_ferror_mm(lim, stall_s=0.0)
+    # the export keeps the tight limits of a realtime host
+    ini = lcnc.ini_source(pm_pin.MechanismParams(), Drive(), lim)
+    assert "FERROR = 1.0\n" in ini and "MIN_FERROR = 0.25\n" in ini
 
 
 def test_comp_carries_the_geometry_at_full_precision(mech: Any) -> None:
@@ -682,14 +719,12 @@ def lcnc_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     folder = tmp_path_factory.mktemp("lcnc_run")
     (folder / "moves.ngc").write_text(PROGRAM)
     steps: list[dict[str, Any]] = [{"mdi": m} for m in MDI_MOVES]
-    steps += [{"program": str(folder / "moves.ngc"), "sample_hz": 50}]
+    steps += [{"program": str(folder / "moves.ngc"), "every": 1}]
     steps += [{"mdi": UNREACHABLE}, {"mdi": AFTER}]
-    # Without a realtime kernel the base and servo threads jitter when the
-    # machine is busy, and the simulated stepgen loop can lag by more than
-    # the 1 mm / 0.25 mm following-error limits of a real machine (seen on
-    # a loaded CI run). This test checks where the moves land, not the
-    # tracking in real time, so its copy of the config allows 20 / 10 mm.
-    return run_linuxcnc(folder, steps, PINS, ferror_mm=20.0, min_ferror_mm=10.0)
+    # The harness's following-error limits ride through the stalls of a busy host
+    # without a realtime kernel (non_realtime_ferror_mm): these tests check where
+    # the moves land and what the kinematics computed, not real-time tracking.
+    return run_linuxcnc(folder, steps, PINS)
 
 
 def _step(run: dict[str, Any], key: str, value: str) -> dict[str, Any]:
@@ -724,6 +759,13 @@ def test_linuxcnc_ran_the_whole_plan(lcnc_run: dict[str, Any]) -> None:
     assert len(lcnc_run["steps"]) == len(MDI_MOVES) + 3
 
 
+#: Joint commands against pm_pin's IK of the commanded pose [mm]: rounding only.
+JOINT_CMD_TOL_MM = 1e-12
+#: pm_pin's IK of a feedback pose against the joints it came from [mm]: the C Newton
+#: stops once every rod-length residual is under ckernel.FK_TOLERANCE_MM (1e-10 mm).
+FK_JOINT_TOL_MM = 10 * ckernel.FK_TOLERANCE_MM
+
+
 def _joint_tolerance_mm() -> float:
     # stepgen emits whole steps; we allow one step of 1/SCALE mm (the log of a
     # run on the CI machine shows errors of about 1e-4 step: stepgen's
@@ -747,9 +789,12 @@ def test_linuxcnc_mdi_lands_where_pm_pin_says(
     assert step["errors"] == []
     target = _target(command)
     expect = mech.ik(_deg_pose(target)) * 1e3
-    # joint command: LinuxCNC ran our C inverse kinematics on the commanded pose
-    assert np.abs(np.array(step["joint_cmd_mm"]) - expect).max() <= 1e-9
+    # joint command: LinuxCNC ran our C inverse kinematics on the commanded pose (the
+    # closed form in C and in numpy differ by rounding, about 1e-14 mm)
+    assert np.abs(np.array(step["joint_cmd_mm"]) - expect).max() <= JOINT_CMD_TOL_MM
     assert np.abs(np.array(step["axis_cmd_deg"]) - target).max() <= 1e-9
+    # the feedback pose is the forward kinematics of this very cycle's joint feedback
+    assert step["fk_joint_mm"] == step["joint_fb_mm"] and not step["fk_failed"]
     # joint feedback: the step generators' count, within one step
     jtol = _joint_tolerance_mm()
     assert np.abs(np.array(step["joint_fb_mm"]) - expect).max() <= jtol
@@ -763,19 +808,46 @@ def test_linuxcnc_mdi_lands_where_pm_pin_says(
 def test_linuxcnc_program_feedback_follows_the_motion(lcnc_run: dict[str, Any], mech: Any) -> None:
     step = next(s for s in lcnc_run["steps"] if "program" in s)
     assert step["errors"] == []
-    samples = step["samples"]
-    cmd = np.array([s["axis_cmd_deg"] for s in samples])
-    fb = np.array([s["axis_fb_deg"] for s in samples])
-    joints = np.array([s["joint_fb_mm"] for s in samples])
+    r = rows(step)
+    cmd, fb, joints = r["axis_cmd_deg"], r["axis_fb_deg"], r["joint_fb_mm"]
+    # one row every servo cycle, none lost, for the whole program (about 2 s)
+    assert len(cmd) > 1000 and np.all(np.diff(r["cycle"]) == 1)
+    assert lcnc_run["sampler"]["gaps"] == 0
     # the program visited its waypoints (A up to 4, B up to 4, C up to 9 deg)
     assert cmd[:, 0].max() >= 3.9 and cmd[:, 1].max() >= 3.9 and cmd[:, 2].max() >= 8.9
     assert fb[:, 2].max() >= 8.9, "A/B/C feedback did not follow (stuck?)"
-    # feedback and joints of one snapshot agree through pm_pin's IK
+    # In every row the feedback pose is our forward kinematics of the joint feedback
+    # of that same cycle: it was given exactly those joints, and pm_pin's IK of the
+    # pose gives them back to the Newton tolerance.
+    assert not r["fk_failed"].any()
+    assert np.array_equal(r["fk_joint_mm"], joints)
     back = mech.ik(_deg_pose(fb)) * 1e3
-    assert np.abs(back - joints).max() <= 1e-6
+    assert np.abs(back - joints).max() <= FK_JOINT_TOL_MM
+    # and the joints moved while the rows were taken (the check is not of a still machine)
+    assert np.ptp(joints, axis=0).min() > 1.0
     jtol = _joint_tolerance_mm()
     assert np.abs(np.array(step["joint_fb_mm"]) - mech.ik(np.eye(3)) * 1e3).max() <= jtol
     assert np.abs(np.array(step["axis_fb_deg"]) - PROGRAM_END).max() <= 1e-3
+
+
+def test_linuxcnc_program_commands_are_our_ik_every_cycle(
+    lcnc_run: dict[str, Any], mech: Any
+) -> None:
+    # In coordinated mode motion runs the inverse kinematics on each cycle's A/B/C
+    # command and passes the joints through its cubic interpolator, a uniform B-spline
+    # at its knots, two cycles late: joint_cmd[k] = (q[k-3] + 4 q[k-2] + q[k-1]) / 6 with
+    # q = IK(axis_cmd). pm_pin's IK of the recorded commands reproduces every row's
+    # joint commands so, to rounding, while the joints move at up to tens of mm/s.
+    r = rows(next(s for s in lcnc_run["steps"] if "program" in s))
+    assert np.all(np.diff(r["cycle"]) == 1)
+    q = mech.ik(_deg_pose(r["axis_cmd_deg"])) * 1e3
+    spline = (q[:-3] + 4 * q[1:-2] + q[2:-1]) / 6
+    err = np.abs(r["joint_cmd_mm"][3:] - spline).max()
+    assert err <= JOINT_CMD_TOL_MM, f"joint commands off pm_pin's IK by {err:.3g} mm"
+    speed = np.abs(np.diff(r["joint_cmd_mm"], axis=0)).max() * 1e3  # [mm/s], 1 ms cycles
+    assert speed > 10.0
+    # one cycle off, the same comparison fails by far: the rows are of one cycle each
+    assert np.abs(r["joint_cmd_mm"][4:] - spline[:-1]).max() > 1e3 * JOINT_CMD_TOL_MM
 
 
 def test_linuxcnc_refuses_a_pose_outside_the_workspace(lcnc_run: dict[str, Any], mech: Any) -> None:

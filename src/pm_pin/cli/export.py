@@ -97,9 +97,11 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
         "--ferror-mm",
         type=number(0.0, 1000.0, lo_open=True),
         default=1.0,
-        help="following-error limit at full speed [mm] (1): tight catches a stalled motor or "
-        "a lost step early; on a kernel without PREEMPT_RT the step thread stalls now and then "
-        "and 1 mm aborts about half of the runs: raise it (e.g. 20) for simulation only",
+        help="following-error limit at full speed [mm] (1, right for a PREEMPT_RT host): tight "
+        "catches a stalled motor or a lost step early; without PREEMPT_RT the threads stall "
+        "now and then and the command runs ahead of the steps: for simulation only, set this "
+        "and --min-ferror-mm to the joint speed times the longest stall (80 for 1 s, see "
+        "docs/linuxcnc.md)",
     )
     e.add_argument(
         "--min-ferror-mm",

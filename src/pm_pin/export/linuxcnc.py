@@ -108,6 +108,10 @@ pin out bit ik_failed "The last inverse kinematics call failed";
 pin out s32 ik_error "Code of the last inverse kinematics call (0: success)";
 pin out s32 ik_error_leg "Leg (1..3) of the last inverse kinematics failure";
 pin out u32 ik_fail_count "Failed inverse kinematics calls since loading";
+pin out float fk_joint_#[3] "Joints [mm] the last forward kinematics call was given, one pin each";
+pin out float fk_a "A [deg] of the last successful forward kinematics call";
+pin out float fk_b "B [deg] of the last successful forward kinematics call";
+pin out float fk_c "C [deg] of the last successful forward kinematics call";
 option singleton yes;
 license "Dual BSD/GPL";
 author "pm_pin (generated)";
@@ -119,11 +123,23 @@ author "pm_pin (generated)";
 
 _COMP_GLUE = r"""
 /* ------------------------------------------------------- LinuxCNC glue */
-static void pmk_publish_fk(int code, int iterations)
+/* The pins are written in the thread that calls the kinematics (motion's servo
+ * thread): a HAL sampler after motion-controller reads the joints given to the
+ * cycle's last call and the pose it returned in the same cycle. */
+static void pmk_publish_fk(int code, int iterations, const double *joints,
+                           const double *abc)
 {
     struct __comp_state *__comp_inst = __comp_first_inst;
     if (!__comp_inst)
         return;
+    fk_joint(0) = joints[0];
+    fk_joint(1) = joints[1];
+    fk_joint(2) = joints[2];
+    if (code == PMK_OK) {
+        fk_a = abc[0];
+        fk_b = abc[1];
+        fk_c = abc[2];
+    }
     fk_iterations = iterations;
     if (code == PMK_OK && iterations > fk_iterations_max)
         fk_iterations_max = iterations;
@@ -167,7 +183,7 @@ int kinematicsForward(const double *joints, EmcPose *pos,
     abc[1] = pos->b;
     abc[2] = pos->c;
     code = pmk_fk_deg(joints, abc, &iterations);
-    pmk_publish_fk(code, iterations);
+    pmk_publish_fk(code, iterations, joints, abc);
     if (code != PMK_OK)
         return code; /* pos untouched: the feedback is marked invalid */
     pos->tran.x = 0.0;
@@ -210,6 +226,12 @@ EXPORT_SYMBOL(kinematicsInverse);
 """
 
 
+def _check_halfile(name: str) -> str:
+    if not name or name != name.strip() or any(ch in name for ch in "\n\r"):
+        raise ValueError(f"a HAL file must be one line naming a file, got {name!r}")
+    return name
+
+
 def _check_name(name: str) -> str:
     if not _NAME_RE.match(name):
         raise ValueError(
@@ -227,7 +249,11 @@ def comp_source(params: MechanismParams | None = None, name: str = COMPONENT_NAM
     LinuxCNC 2.9 (``KINS_NOT_SWITCHABLE``). Pins (``<name>.fk-iterations``,
     ``.fk-iterations-max``, ``.fk-failed``, ``.fk-error``, ``.fk-calls``,
     ``.fk-fail-count``, ``.ik-failed``, ``.ik-error``, ``.ik-error-leg``,
-    ``.ik-fail-count``) report what the kinematics did.
+    ``.ik-fail-count``) report what the kinematics did; ``.fk-joint-0`` ..
+    ``.fk-joint-2`` [mm] hold the joints the last forward kinematics call was
+    given and ``.fk-a``, ``.fk-b``, ``.fk-c`` [deg] the pose of the last
+    successful one, written in the servo thread, so that a sampler in that
+    thread records the feedback pose beside the joint feedback of the same cycle.
     """
     _check_name(name)
     return (
@@ -557,6 +583,40 @@ def machine_limits(
     )
 
 
+#: Following-error limits [mm] of the export (``FERROR``, ``MIN_FERROR``): right for a
+#: PREEMPT_RT host, where the step thread never stalls and a lag of a millimetre
+#: means a stalled motor or lost steps.
+RT_FERROR_MM = 1.0
+RT_MIN_FERROR_MM = 0.25
+#: Longest stall [s] of one realtime thread against the other that the limits of
+#: :func:`non_realtime_ferror_mm` allow (2 cores shared by 8 busy users showed 0.3 s).
+NON_RT_STALL_S = 1.0
+
+
+def non_realtime_ferror_mm(limits: MachineLimits, stall_s: float = NON_RT_STALL_S) -> float:
+    """Following-error limit [mm] for a simulated machine on a host without PREEMPT_RT.
+
+    Without a realtime kernel LinuxCNC runs its threads as ordinary ones ("Note:
+    Using POSIX non-realtime" in its log). A thread that misses deadlines runs
+    the missed periods back to back once it has the CPU again, so no period is
+    lost, but while the base thread (stepgen's pulses) waits and the servo thread
+    (motion's command) runs, the command gets ahead of the step count by up to
+    the joint speed times the stall. The command may be at rest by then (the servo
+    thread finished the move), where LinuxCNC applies ``MIN_FERROR``: both limits
+    need this size.
+
+    Args:
+        limits: The machine's limits (``joint_max_velocity`` [mm/s]).
+        stall_s: Longest stall [s] to ride through.
+
+    Returns:
+        ``joint_max_velocity * stall_s`` [mm], for ``FERROR`` and ``MIN_FERROR``.
+    """
+    if not stall_s > 0.0:
+        raise ValueError(f"stall_s must be > 0 s, got {stall_s!r}")
+    return float(limits.joint_max_velocity * stall_s)
+
+
 # --------------------------------------------------------------- INI / HAL
 def _header(params: MechanismParams, drive: Drive, comment: str = "#") -> str:
     p = params
@@ -588,12 +648,14 @@ def ini_source(
     limits: MachineLimits,
     name: str = COMPONENT_NAME,
     display: str = "axis",
-    ferror_mm: float = 1.0,
-    min_ferror_mm: float = 0.25,
+    ferror_mm: float = RT_FERROR_MM,
+    min_ferror_mm: float = RT_MIN_FERROR_MM,
+    halfiles: Sequence[str] = (),
 ) -> str:
     """The INI file text (see :func:`write_linuxcnc_config`)."""
     lim = limits
     sg = drive.stepgen
+    extra_hal = "".join(f"HALFILE = {_check_halfile(f)}\n" for f in halfiles)
     out = [_header(params, drive)]
     out.append(
         f"""
@@ -637,7 +699,7 @@ TOOL_TABLE = {TOOL_TABLE_NAME}
 
 [HAL]
 HALFILE = {HAL_NAME}
-
+{extra_hal}
 [KINS]
 KINEMATICS = {name}
 JOINTS = 3
@@ -796,8 +858,9 @@ def write_linuxcnc_config(
     name: str = COMPONENT_NAME,
     display: str = "axis",
     limits: MachineLimits | None = None,
-    ferror_mm: float = 1.0,
-    min_ferror_mm: float = 0.25,
+    ferror_mm: float = RT_FERROR_MM,
+    min_ferror_mm: float = RT_MIN_FERROR_MM,
+    halfiles: Sequence[str] = (),
 ) -> list[Path]:
     """Write a complete LinuxCNC 2.9 configuration into ``out_dir``.
 
@@ -819,7 +882,10 @@ def write_linuxcnc_config(
         limits: Limits to write (default :func:`machine_limits` of
             ``params`` and ``drive``).
         ferror_mm, min_ferror_mm: Following-error limits of every joint at
-            full and zero speed [mm] (``FERROR``, ``MIN_FERROR``).
+            full and zero speed [mm] (``FERROR``, ``MIN_FERROR``). The defaults
+            suit a PREEMPT_RT host; see :func:`non_realtime_ferror_mm`.
+        halfiles: Further ``[HAL] HALFILE`` entries, run after ``pm_pin.hal``
+            in this order (a pinout, a sampler); the caller writes them.
 
     Returns:
         The paths written: INI, HAL, .comp, tool table (and parameter file).
@@ -833,7 +899,14 @@ def write_linuxcnc_config(
     out = Path(out_dir)
     files = {
         out / INI_NAME: ini_source(
-            p, d, lim, name=name, display=display, ferror_mm=ferror_mm, min_ferror_mm=min_ferror_mm
+            p,
+            d,
+            lim,
+            name=name,
+            display=display,
+            ferror_mm=ferror_mm,
+            min_ferror_mm=min_ferror_mm,
+            halfiles=halfiles,
         ),
         out / HAL_NAME: hal_source(p, d, name),
         out / PROGRAM_NAME: program_source(lim),
