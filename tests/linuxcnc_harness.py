@@ -13,7 +13,8 @@ folder that user owns: the run uses a system user ``pmpin``, created with
 ``useradd --system`` if absent and removed again if the run created it. Only
 one LinuxCNC can run per machine (``/tmp/linuxcnc.lock``, fixed shared-memory
 keys), so a run holds an exclusive lock and skips if another LinuxCNC is
-running; every wait has a timeout. It installs its component under the name
+running; every wait has a timeout. A run whose LinuxCNC does not come up as far as
+homing is started once more (see :func:`run_linuxcnc`). It installs its component under the name
 ``pmpintest`` so that a ``pmpinkins`` the user installed is not overwritten,
 and removes it afterwards.
 
@@ -58,6 +59,7 @@ GLOBAL_LOCK = "/tmp/linuxcnc.lock"
 TEST_LOCK = "/tmp/pm_pin-linuxcnc-test.lock"
 MODULES = Path("/usr/lib/linuxcnc/modules")
 SAMPLER_HAL = "sampler.hal"
+RUN_TIMEOUT_S = 180.0  # one LinuxCNC run [s]; its waits have their own timeouts
 LCNC_PROCESSES = {"rtapi_app", "milltask", "linuxcncsvr", "io", "halcmd", "linuxcnc", "realtime"}
 
 
@@ -217,7 +219,7 @@ def run_linuxcnc(
         os.chown(fifo_dir, user.pw_uid, user.pw_gid)
         fifo = str(fifo_dir / "rtapi_fifo")
         log = folder / "linuxcnc.log"
-        proc = None
+        result_file = folder / "result.json"
         try:
             subprocess.run(
                 ["halcompile", "--install", f"{COMP}.comp"],
@@ -231,32 +233,49 @@ def run_linuxcnc(
                 RTAPI_UID=str(user.pw_uid),
                 RTAPI_FIFO_PATH=fifo,
                 PM_PIN_LCNC_PLAN=str(folder / "plan.json"),
-                PM_PIN_LCNC_RESULT=str(folder / "result.json"),
+                PM_PIN_LCNC_RESULT=str(result_file),
             )
-            t0 = time.monotonic()
-            with open(log, "wb") as out:
-                proc = launch(folder, env, out)
-                try:
-                    rc = proc.wait(timeout=120)
-                except subprocess.TimeoutExpired:
-                    rc = None
-            elapsed = time.monotonic() - t0
+            for attempt in (1, 2):
+                result_file.unlink(missing_ok=True)
+                rc, elapsed = _attempt(folder, env, log, f"RTAPI_FIFO_PATH={fifo}")
+                started = rc is not None and result_file.exists()
+                if started and "home" in json.loads(result_file.read_text()):
+                    break
+                # LinuxCNC did not come up (on a badly overloaded host its I/O
+                # controller can miss its 5 s deadlines at start): once more, the
+                # first log kept beside; a step that fails is never retried
+                if attempt == 1:
+                    log.replace(log.with_suffix(".first.log"))
         finally:
-            if proc is not None:
-                stop(proc, f"RTAPI_FIFO_PATH={fifo}")
-            if os.path.exists(GLOBAL_LOCK) and not proc_running({"rtapi_app", "milltask"}):
-                os.unlink(GLOBAL_LOCK)
             installed.unlink(missing_ok=True)
             shutil.rmtree(fifo_dir, ignore_errors=True)
         text = log.read_text(errors="replace")
         if rc is None:
-            pytest.fail(f"LinuxCNC did not finish in 120 s; log:\n{text[-3000:]}")
-        result_file = folder / "result.json"
+            pytest.fail(f"LinuxCNC did not finish in {RUN_TIMEOUT_S} s; log:\n{text[-3000:]}")
         if not result_file.exists():
             pytest.fail(f"the driver wrote no result (rc {rc}); log:\n{text[-3000:]}")
         result: dict[str, Any] = json.loads(result_file.read_text())
-        result.update(rc=rc, log=text, elapsed_s=elapsed, folder=str(folder))
+        result.update(rc=rc, log=text, elapsed_s=elapsed, folder=str(folder), attempts=attempt)
         return result
+
+
+def _attempt(folder: Path, env: dict[str, str], log: Path, marker: str) -> tuple[int | None, float]:
+    """One LinuxCNC run, stopped and cleaned up after; its exit code (None: timed out) and [s]."""
+    proc = None
+    t0 = time.monotonic()
+    try:
+        with open(log, "wb") as out:
+            proc = launch(folder, env, out)
+            try:
+                rc: int | None = proc.wait(timeout=RUN_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                rc = None
+    finally:
+        if proc is not None:
+            stop(proc, marker)
+        if os.path.exists(GLOBAL_LOCK) and not proc_running({"rtapi_app", "milltask"}):
+            os.unlink(GLOBAL_LOCK)
+    return rc, time.monotonic() - t0
 
 
 def rows(step: dict[str, Any]) -> dict[str, np.ndarray]:

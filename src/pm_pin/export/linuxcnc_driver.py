@@ -166,9 +166,22 @@ class Recorder:
                 raise TimeoutError(f"sampler: timed out waiting for {what}")
             time.sleep(0.005)
 
-    def close(self, mark: int, min_rows: int, timeout_s: float) -> list[list[Any]]:
-        """End a window once it holds ``min_rows`` rows and every row of it is read."""
-        self._wait(f"{min_rows} rows", lambda: len(self.windows[mark]) >= min_rows, timeout_s)
+    def close(
+        self, mark: int, min_rows: int, timeout_s: float, still: bool = False
+    ) -> list[list[Any]]:
+        """End a window once it holds ``min_rows`` rows and every row of it is read.
+
+        With ``still``, the last ``min_rows`` rows must also have the same commands
+        and feedback (the machine at rest in cycles, not by the status channel).
+        """
+
+        def ready() -> bool:
+            rows = self.windows[mark][-min_rows:]
+            if len(rows) < min_rows:
+                return False
+            return not still or all(r[1:10] == rows[-1][1:10] for r in rows)
+
+        self._wait(f"{min_rows} rows{' at rest' if still else ''}", ready, timeout_s)
         self.comp[self.mark_pin] = 0
         # rows come in order: once an unmarked one is read, the window is complete
         self._wait("the window to end", lambda: self.last_mark == 0, timeout_s)
@@ -249,9 +262,9 @@ class Driver:
         return out
 
     def snapshot(self) -> dict[str, Any]:
-        """Positions of one servo cycle (the last of a few), states and pins."""
+        """Positions of one servo cycle (the last of 5 alike: at rest), states and pins."""
         mark = self.recorder.open()
-        rows = self.recorder.close(mark, 5, self.timeout_s)
+        rows = self.recorder.close(mark, 5, self.timeout_s, still=True)
         s = self.poll()
         snap = row_fields(rows[-1])
         snap.update(
@@ -276,11 +289,17 @@ class Driver:
             "joints to settle",
             lambda s: all(abs(s.joint[i]["ferror_current"]) < 0.01 for i in range(3)),
         )
-        time.sleep(0.1)
+
+    def complete(self, what: str) -> None:
+        """Wait for the last command; a timeout is fatal (a refused command is not)."""
+        if self.cmd.wait_complete(self.timeout_s) == -1:
+            raise TimeoutError(
+                f"LinuxCNC did not complete {what} in {self.timeout_s} s; errors: {self.errors}"
+            )
 
     def set_mode(self, mode: int) -> None:
         self.cmd.mode(mode)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete(f"mode {mode}")
         self.wait(f"mode {mode}", lambda s: s.task_mode == mode)
 
     # -------------------------------------------------------------- steps
@@ -288,15 +307,15 @@ class Driver:
         lc = self.lc
         self.wait("LinuxCNC status", lambda s: True, timeout_s=self.timeout_s)
         self.cmd.state(lc.STATE_ESTOP_RESET)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete("E-stop reset")
         self.cmd.state(lc.STATE_ON)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete("machine on")
         self.wait("machine on", lambda s: s.task_state == lc.STATE_ON)
         self.set_mode(lc.MODE_MANUAL)
         self.cmd.teleop_enable(0)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete("joint mode")
         self.cmd.home(-1)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete("homing")
         self.wait("all joints homed", lambda s: all(s.homed[:3]))
         self.set_mode(lc.MODE_MDI)
         self.settle()
@@ -308,18 +327,18 @@ class Driver:
         """After a refused command: abort, and back to MDI with the machine on."""
         lc = self.lc
         self.cmd.abort()
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete("abort")
         s = self.poll()
         if s.task_state != lc.STATE_ON:
             self.cmd.state(lc.STATE_ON)
-            self.cmd.wait_complete(self.timeout_s)
+            self.complete("machine on")
         self.set_mode(lc.MODE_MDI)
 
     def mdi(self, command: str) -> dict[str, Any]:
         self.drain_errors()
         before = self.snapshot()
         self.cmd.mdi(command)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete(command)
         self.settle()
         time.sleep(0.1)
         errors = self.drain_errors()
@@ -335,7 +354,7 @@ class Driver:
         self.drain_errors()
         self.set_mode(lc.MODE_AUTO)
         self.cmd.program_open(path)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete(f"opening {path}")
         mark = self.recorder.open(every)
         self.cmd.auto(lc.AUTO_RUN, 0)
         deadline = time.monotonic() + self.timeout_s
@@ -368,7 +387,7 @@ class Driver:
     def shutdown(self) -> None:
         lc = self.lc
         self.cmd.state(lc.STATE_OFF)
-        self.cmd.wait_complete(self.timeout_s)
+        self.complete("machine off")
         self.recorder.stop()
 
 
