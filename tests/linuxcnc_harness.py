@@ -13,10 +13,10 @@ folder that user owns: the run uses a system user ``pmpin``, created with
 ``useradd --system`` if absent and removed again if the run created it. Only
 one LinuxCNC can run per machine (``/tmp/linuxcnc.lock``, fixed shared-memory
 keys), so a run holds an exclusive lock and skips if another LinuxCNC is
-running; every wait has a timeout. A run whose LinuxCNC does not come up as far as
-homing is started once more (see :func:`run_linuxcnc`). It installs its component under the name
-``pmpintest`` so that a ``pmpinkins`` the user installed is not overwritten,
-and removes it afterwards.
+running; every wait has a timeout. Shared memory a killed LinuxCNC left behind is
+removed before and after every run (:func:`clear_stale_shm`). It installs its
+component under the name ``pmpintest`` so that a ``pmpinkins`` the user
+installed is not overwritten, and removes it afterwards.
 
 Every run loads the driver's sampler (:func:`pm_pin.export.linuxcnc_driver.sampler_hal_source`,
 a further ``HALFILE``), so that the driver reports commands and feedback of one
@@ -60,6 +60,12 @@ TEST_LOCK = "/tmp/pm_pin-linuxcnc-test.lock"
 MODULES = Path("/usr/lib/linuxcnc/modules")
 SAMPLER_HAL = "sampler.hal"
 RUN_TIMEOUT_S = 180.0  # one LinuxCNC run [s]; its waits have their own timeouts
+STOP_GRACE_S = 30.0  # [s] for LinuxCNC's own clean-up after SIGTERM, then SIGKILL
+NML_FILE = Path("/usr/share/linuxcnc/linuxcnc.nml")  # the default [EMC] NML_FILE
+MOTION_SHM_KEY = 100  # motmod's default key
+HAL_SHM_KEY = 0x48414C32  # "HAL2"
+RTAPI_SHM_KEY = 0x48484C34  # uspace RTAPI's shared data
+SAMPLER_SHM_KEY = 0x48534130  # hal.sampler_base: the sampler's FIFO 0
 LCNC_PROCESSES = {"rtapi_app", "milltask", "linuxcncsvr", "io", "halcmd", "linuxcnc", "realtime"}
 
 
@@ -157,13 +163,45 @@ def launch(folder: Path, env: dict[str, str], out: Any) -> subprocess.Popen[byte
     )
 
 
+def shm_keys() -> set[int]:
+    """SysV shared-memory keys of a LinuxCNC run: NML buffers, motion, HAL, RTAPI, sampler."""
+    keys = {MOTION_SHM_KEY, HAL_SHM_KEY, RTAPI_SHM_KEY, SAMPLER_SHM_KEY}
+    with contextlib.suppress(OSError):
+        for line in NML_FILE.read_text().splitlines():
+            f = line.split()  # B name SHMEM host size neut 0 buffer-number max-procs key ...
+            if len(f) > 9 and f[0] == "B" and f[2] == "SHMEM":
+                keys.add(int(f[9]))
+    return keys
+
+
+def clear_stale_shm() -> list[int]:
+    """Remove LinuxCNC's shared memory that no process holds; the keys removed.
+
+    A LinuxCNC killed before its clean-up (the AXIS test's, when shutting down
+    under load takes longer than the grace period) leaves its segments behind,
+    and the next run attaches to them: its task then waits for I/O replies of
+    the old run's serial numbers ("Command to IO level ... timed out"). Called
+    with the test lock held and no LinuxCNC running, so an unattached segment
+    is stale.
+    """
+    keys = shm_keys()
+    removed = []
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/sysvipc/shm").read_text().splitlines()[1:]:
+            f = line.split()  # key shmid perms size cpid lpid nattch ...
+            if int(f[0]) in keys and int(f[6]) == 0:
+                subprocess.run(["ipcrm", "-m", f[1]], check=False, capture_output=True, timeout=10)
+                removed.append(int(f[0]))
+    return removed
+
+
 def stop(proc: subprocess.Popen[bytes], marker: str) -> None:
-    """End the LinuxCNC we started: its process group, then any stray process of ours."""
+    """End the LinuxCNC we started: its process group, any stray process of ours, its memory."""
     if proc.poll() is None:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGTERM)
         try:
-            proc.wait(timeout=15)
+            proc.wait(timeout=STOP_GRACE_S)
         except subprocess.TimeoutExpired:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
@@ -172,6 +210,7 @@ def stop(proc: subprocess.Popen[bytes], marker: str) -> None:
     for pid in proc_running(LCNC_PROCESSES, marker):
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGKILL)
+    clear_stale_shm()
 
 
 def run_linuxcnc(
@@ -235,17 +274,8 @@ def run_linuxcnc(
                 PM_PIN_LCNC_PLAN=str(folder / "plan.json"),
                 PM_PIN_LCNC_RESULT=str(result_file),
             )
-            for attempt in (1, 2):
-                result_file.unlink(missing_ok=True)
-                rc, elapsed = _attempt(folder, env, log, f"RTAPI_FIFO_PATH={fifo}")
-                started = rc is not None and result_file.exists()
-                if started and "home" in json.loads(result_file.read_text()):
-                    break
-                # LinuxCNC did not come up (on a badly overloaded host its I/O
-                # controller can miss its 5 s deadlines at start): once more, the
-                # first log kept beside; a step that fails is never retried
-                if attempt == 1:
-                    log.replace(log.with_suffix(".first.log"))
+            clear_stale_shm()  # a killed earlier run's, if any
+            rc, elapsed = _run_once(folder, env, log, f"RTAPI_FIFO_PATH={fifo}")
         finally:
             installed.unlink(missing_ok=True)
             shutil.rmtree(fifo_dir, ignore_errors=True)
@@ -255,11 +285,13 @@ def run_linuxcnc(
         if not result_file.exists():
             pytest.fail(f"the driver wrote no result (rc {rc}); log:\n{text[-3000:]}")
         result: dict[str, Any] = json.loads(result_file.read_text())
-        result.update(rc=rc, log=text, elapsed_s=elapsed, folder=str(folder), attempts=attempt)
+        result.update(rc=rc, log=text, elapsed_s=elapsed, folder=str(folder))
         return result
 
 
-def _attempt(folder: Path, env: dict[str, str], log: Path, marker: str) -> tuple[int | None, float]:
+def _run_once(
+    folder: Path, env: dict[str, str], log: Path, marker: str
+) -> tuple[int | None, float]:
     """One LinuxCNC run, stopped and cleaned up after; its exit code (None: timed out) and [s]."""
     proc = None
     t0 = time.monotonic()

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import configparser
 import contextlib
+import ctypes
 import dataclasses
 import math
 import re
@@ -29,6 +30,7 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+import linuxcnc_harness as harness_mod
 import numpy as np
 import pytest
 from linuxcnc_harness import COMP, rows, run_linuxcnc
@@ -673,6 +675,25 @@ def test_c_fk_refuses_joints_off_the_rails(harness: Harness, mech: Any) -> None:
     code, _, abc = harness.fk(bad, np.full((4, 3), 1.5))
     assert np.all(code == CODES["FK_JOINT_OUT_OF_RANGE"])
     assert np.all(abc == 1.5), "the pose must be left untouched on failure"
+
+
+def test_shared_memory_of_a_killed_run_is_removed() -> None:
+    # A segment under one of LinuxCNC's keys that no process holds, as a LinuxCNC
+    # killed before its clean-up leaves it: the harness removes it before the next run.
+    if shutil.which("ipcrm") is None:
+        _skip_or_fail("ipcrm is not installed (util-linux)")
+    libc = ctypes.CDLL(None, use_errno=True)
+    key = max(harness_mod.shm_keys() - {harness_mod.MOTION_SHM_KEY})
+    with harness_mod.exclusive():
+        shmid = libc.shmget(key, 4096, 0o1600 | 0o2000)  # IPC_CREAT | IPC_EXCL, 0600
+        if shmid < 0:
+            pytest.skip(f"key {key:#x} is in use (a LinuxCNC is running)")
+        try:
+            assert key in harness_mod.clear_stale_shm()
+            table = Path("/proc/sysvipc/shm").read_text().splitlines()[1:]
+            assert str(shmid) not in {line.split()[1] for line in table}
+        finally:
+            libc.shmctl(shmid, 0, None)  # IPC_RMID, if it is still there
 
 
 # ======================================================= end-to-end LinuxCNC

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from linuxcnc_harness import GLOBAL_LOCK, MODULES, launch
+from linuxcnc_harness import clear_stale_shm as _clear_stale_shm
 from linuxcnc_harness import exclusive as _exclusive
 from linuxcnc_harness import linuxcnc_missing as _linuxcnc_missing
 from linuxcnc_harness import proc_running as _proc_running
@@ -70,6 +71,7 @@ def test_axis_starts_without_an_error_dialog(tmp_path: Path) -> None:
                 if _proc_running({"rtapi_app", "milltask", "linuxcncsvr"}):
                     _skip_or_fail(f"another LinuxCNC is running ({GLOBAL_LOCK} exists)")
                 os.unlink(GLOBAL_LOCK)
+            _clear_stale_shm()
             subprocess.run(
                 ["halcompile", "--install", f"{COMP}.comp"],
                 cwd=folder,
