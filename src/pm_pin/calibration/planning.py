@@ -368,7 +368,9 @@ def plan_gcode(plan: PosePlan, feed_deg_per_min: float, dwell_s: float = 2.0) ->
     Axes A, B, C are the paper's X-Y-Z angles [deg] (:mod:`pm_pin.export.linuxcnc`);
     moves are G1 at ``feed_deg_per_min`` [deg/min], straight lines in A, B, C
     (inside a box of safe poses every point of them is safe), a ``G4`` dwell of
-    ``dwell_s`` [s] at each pose, and back home at the end.
+    ``dwell_s`` [s] at each pose, and back home at the end. The program runs in exact
+    stop mode (``G61``): every move ends at its pose before the dwell starts, with no
+    blending into the next one.
     """
     if not (math.isfinite(feed_deg_per_min) and feed_deg_per_min > 0):
         raise InvalidArgument("feed_deg_per_min", f"must be > 0, got {feed_deg_per_min!r}")
@@ -379,7 +381,7 @@ def plan_gcode(plan: PosePlan, feed_deg_per_min: float, dwell_s: float = 2.0) ->
         f"(pm_pin calibration plan: {len(plan.angles)} poses, D-optimal; measure the platform "
         "during each dwell)",
         "(axes A B C: the paper's X-Y-Z moving-axes angles [deg]; F in deg/min; G4 P in s)",
-        "G21 G90 G94",
+        "G21 G90 G94 G61",
         "G0 A0 B0 C0",
     ]
     for k, a in enumerate(np.degrees(plan.angles)):
