@@ -29,13 +29,20 @@ Slider jerk: d3s/dt3 = d1 s''' + 3 d2 s' s'' + d3 s'^3 (d_k = d^k s_i / ds^k).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from pm_pin import validate
-from pm_pin.planning.constraints import PathDynamics, PlanLimits, build_rows, path_dynamics
+from pm_pin.planning.constraints import (
+    PathDynamics,
+    PlanLimits,
+    Rows,
+    build_rows,
+    path_dynamics,
+)
 from pm_pin.planning.path import PathSamples
 from pm_pin.planning.timing import TimedPath
 
@@ -120,6 +127,51 @@ def _at(pd: PathDynamics, s: FloatArray) -> tuple[PathDynamics, FloatArray]:
     return out, lerp(d3)
 
 
+def axis_jerk(
+    d1: FloatArray,
+    d2: FloatArray,
+    d3: FloatArray,
+    s_dot: FloatArray,
+    s_ddot: FloatArray,
+    s_dddot: FloatArray,
+) -> FloatArray:
+    """Jerk of each axis q_i(s(t)) [m/s^3 or rad/s^3], (N, na): d1 s''' + 3 d2 s' s'' + d3 s'^3.
+
+    ``d1, d2, d3`` are d^k q_i / ds^k at the samples, (N, na); ``s_dot`` [1/s],
+    ``s_ddot`` [1/s^2], ``s_dddot`` [1/s^3] the timing there, (N,).
+    """
+    return d1 * s_dddot[:, None] + 3 * d2 * (s_dot * s_ddot)[:, None] + d3 * (s_dot**3)[:, None]
+
+
+def rows_factor(rows: Rows, s_dot: FloatArray, s_ddot: FloatArray) -> float:
+    """The least uniform slow-down lambda >= 1 [-] after which every row and cap holds.
+
+    Rows a u + b x + c <= 0 (c < 0) hold for lambda^2 >= (a u + b x) / (-c), the x
+    caps for lambda^2 >= x / x_cap; inf if a row fails at rest (c >= 0).
+    """
+    x = s_dot**2
+    u = s_ddot
+    if np.any(rows.active & (rows.c >= 0.0)):
+        return math.inf
+    lam2 = 1.0
+    moving = rows.a * u[:, None] + rows.b * x[:, None]
+    need = np.where(rows.active, moving / -rows.c, 0.0)
+    lam2 = max(lam2, float(np.max(need)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam2 = max(lam2, float(np.nanmax(np.where(rows.x_cap > 0, x / rows.x_cap, 0.0))))
+    return math.sqrt(lam2)
+
+
+def jerk_factor(jerk: FloatArray, max_jerk: ArrayLike) -> float:
+    """The slow-down lambda [-] that brings every axis's |jerk| (N, na) to its limit:
+    jerk scales by 1 / lambda^3, so lambda = max_i (max |jerk_i| / max_jerk_i)^(1/3).
+
+    ``max_jerk``: one limit for every axis or one per axis, in the jerk's units.
+    """
+    peak = np.max(np.abs(jerk), axis=0) / np.asarray(max_jerk, dtype=float)
+    return float(np.max(peak)) ** (1.0 / 3.0)
+
+
 def slow_down_factor(
     pd: PathDynamics,
     d3: FloatArray,
@@ -131,42 +183,34 @@ def slow_down_factor(
 ) -> float:
     """The least uniform slow-down lambda >= 1 that meets every limit and the jerk limit."""
     x = s_dot**2
-    u = s_ddot
     speed = 2.0 * math.pi * np.abs(pd.d1) / lim.drive.screw.lead * s_dot[:, None]
     rows = build_rows(pd, lim, speed_hi=speed * 1.01 + 1e-9, x_tangent=np.maximum(x, 1e-12))
-    lam2 = 1.0
-    if np.any(rows.active & (rows.c >= 0.0)):
+    lam = rows_factor(rows, s_dot, s_ddot)
+    if not math.isfinite(lam):
         return math.inf
-    moving = rows.a * u[:, None] + rows.b * x[:, None]
-    need = np.where(rows.active, moving / -rows.c, 0.0)
-    lam2 = max(lam2, float(np.max(need)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam2 = max(lam2, float(np.nanmax(np.where(rows.x_cap > 0, x / rows.x_cap, 0.0))))
-    jerk = (
-        pd.d1 * s_dddot[:, None] + 3 * pd.d2 * (s_dot * s_ddot)[:, None] + d3 * (s_dot**3)[:, None]
-    )
-    lam_j = (float(np.max(np.abs(jerk))) / max_jerk) ** (1.0 / 3.0)
-    return max(math.sqrt(lam2), lam_j, 1.0)
+    lam_j = jerk_factor(axis_jerk(pd.d1, pd.d2, d3, s_dot, s_ddot, s_dddot), max_jerk)
+    return max(lam, lam_j, 1.0)
 
 
-def limit_jerk(
-    mech: Mechanism,
-    timing: TimedPath,
-    lim: PlanLimits,
-    max_jerk: float,
-    windows: int = 16,
-) -> TimedPath:
-    """The shortest smoothed and slowed-down ``timing`` with every slider's |jerk| <= ``max_jerk``.
+#: What a jerk-limited search asks of a candidate: the slow-down lambda [-] it needs, from
+#: s [-], s' [1/s], s'' [1/s^2] and s''' [1/s^3] at CHECK_SAMPLES interior times.
+Factor = Callable[[FloatArray, FloatArray, FloatArray, FloatArray], float]
+
+
+def smooth_and_slow(timing: TimedPath, factor: Factor, windows: int = 16) -> TimedPath:
+    """The shortest :func:`moving_average` of ``timing``, slowed down by ``factor``'s lambda.
+
+    The window search of the module docstring, for any mechanism: ``factor``
+    holds its limits (rows, caps and jerk, e.g. :func:`slow_down_factor`).
 
     Args:
-        mech: The mechanism.
         timing: A grid timing (constant s'' per segment), e.g. a plan's optimum.
-        lim: The limits it met.
-        max_jerk: Slider jerk limit [m/s^3].
+        factor: The slow-down a smoothed candidate needs (see :data:`Factor`).
         windows: Window lengths tried first, from T / 1000 to T / 2 (geometric).
+
+    Raises:
+        ValueError: no window gives a finite slow-down.
     """
-    j = validate.positive(max_jerk, "max_jerk", "m/s^3")
-    pd = _dense_dynamics(mech, timing, 1001)
     T = timing.duration
 
     def candidate(tau: float) -> tuple[float, TimedPath]:
@@ -174,8 +218,7 @@ def limit_jerk(
         tt = np.linspace(0.0, sm.duration, CHECK_SAMPLES)[1:-1]
         s, sd, sdd = sm.state(tt)
         k = np.clip(np.searchsorted(sm.t, tt, side="right") - 1, 0, len(sm.t) - 2)
-        pdd, d3 = _at(pd, s)
-        lam = slow_down_factor(pdd, d3, lim, sd, sdd, sm.s_dddot[k], j)
+        lam = factor(s, sd, sdd, sm.s_dddot[k])
         return lam * sm.duration, sm.scaled(lam) if math.isfinite(lam) else sm
 
     taus = np.geomspace(T / 1000.0, T / 2.0, validate.integer(windows, "windows", lo=2))
@@ -199,6 +242,32 @@ def limit_jerk(
     for r in (fa, fb):
         if r[0] < best[0]:
             best = r
-    if not math.isfinite(best[0]):  # pragma: no cover - the optimum itself meets the rows
+    if not math.isfinite(best[0]):
         raise ValueError("no smoothed timing meets the limits")
     return best[1]
+
+
+def limit_jerk(
+    mech: Mechanism,
+    timing: TimedPath,
+    lim: PlanLimits,
+    max_jerk: float,
+    windows: int = 16,
+) -> TimedPath:
+    """The shortest smoothed and slowed-down ``timing`` with every slider's |jerk| <= ``max_jerk``.
+
+    Args:
+        mech: The mechanism.
+        timing: A grid timing (constant s'' per segment), e.g. a plan's optimum.
+        lim: The limits it met.
+        max_jerk: Slider jerk limit [m/s^3].
+        windows: Window lengths tried first, from T / 1000 to T / 2 (geometric).
+    """
+    j = validate.positive(max_jerk, "max_jerk", "m/s^3")
+    pd = _dense_dynamics(mech, timing, 1001)
+
+    def factor(s: FloatArray, sd: FloatArray, sdd: FloatArray, sddd: FloatArray) -> float:
+        pdd, d3 = _at(pd, s)
+        return slow_down_factor(pdd, d3, lim, sd, sdd, sddd, j)
+
+    return smooth_and_slow(timing, factor, windows)
