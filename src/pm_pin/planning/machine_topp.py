@@ -10,6 +10,13 @@ those of :func:`pm_pin.planning.topp.time_optimal`: an outer solve (holding
 torque at every speed) guesses the speeds, then each pass picks every torque
 parabola just above the previous solution's speeds (+10, 3, 1 %, a pass kept
 only if faster), rebuilding with rest rows where a solution stops inside.
+
+With ``max_jerk`` the optimum is then smoothed and slowed down as the paper's
+plans are (:func:`pm_pin.planning.jerk.smooth_and_slow`: the same moving
+average, window search and jerk formula): each candidate timing is checked
+against the same limits' rows at dense samples, with each actuator's jerk
+d1 s''' + 3 d2 s' s'' + d3 s'^3 (:func:`pm_pin.planning.jerk.axis_jerk`) within
+its limit.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pm_pin import validate
 from pm_pin.drive.axis_sizing import DEFAULT_SAFETY_FACTOR
@@ -26,6 +34,7 @@ from pm_pin.drive.stepgen import StepGenerator
 from pm_pin.machine.engines import ChainEngine
 from pm_pin.machine.protocol import InfeasibleMotion, path_efforts
 from pm_pin.planning.constraints import DEFAULT_GUARD, Rows
+from pm_pin.planning.jerk import axis_jerk, jerk_factor, rows_factor, smooth_and_slow
 from pm_pin.planning.limits import (
     Acceleration,
     AxisPath,
@@ -37,6 +46,7 @@ from pm_pin.planning.limits import (
     Torque,
 )
 from pm_pin.planning.limits.base import FloatArray
+from pm_pin.planning.timing import TimedPath, from_grid
 from pm_pin.planning.topp import PASS_MARGINS
 from pm_pin.planning.toppra_adapter import solve_grid
 
@@ -46,6 +56,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: Largest type I / type II condition number a planned pose may reach ([G; J] mixes m and rad).
 DEFAULT_MACHINE_MAX_CONDITION = 1e4
+#: Path samples of the actuator coefficients a jerk-limited timing is checked on.
+JERK_DENSE_SAMPLES = 1001
 
 
 def machine_limits(
@@ -105,14 +117,19 @@ def build(path: AxisPath, limits: list[Limit], guard: float, state: Relinearisat
 
 @dataclass(frozen=True)
 class MachinePlan:
-    """A time-optimal timing of a machine path.
+    """A time-optimal timing of a machine path, jerk-limited if asked.
 
     Attributes:
         machine: Its name; path: the path; axes: the actuators along it.
-        s, x: Grid [-] and s'^2 there [1/s^2]; t: grid times [s].
-        binding, binding_axis: Per grid point, the limit nearest its bound and its axis.
-        utilisation: Per limit, demand / limit per grid point and axis (true models).
+        s, x: Grid [-] and s'^2 there [1/s^2]; t: grid times [s] (of the optimum).
+        binding, binding_axis: Per grid point, the limit nearest its bound and its
+            axis (of the optimum).
+        utilisation: Per limit, demand / limit per grid point and axis (true
+            models, of the optimum).
         passes: Solver passes.
+        timing: The jerk-limited timing (the optimum smoothed) when planned with
+            a jerk limit, else None; :meth:`state` and :attr:`duration` are then its.
+        max_jerk: That limit per actuator [m/s^3] or [rad/s^3], else None.
     """
 
     machine: str
@@ -125,15 +142,25 @@ class MachinePlan:
     binding_axis: FloatArray
     utilisation: dict[str, FloatArray]
     passes: int
+    timing: TimedPath | None = None
+    max_jerk: FloatArray | None = None
 
     @property
     def duration(self) -> float:
         """Planned time [s]."""
+        return self.timing.duration if self.timing is not None else float(self.t[-1])
+
+    @property
+    def optimal_duration(self) -> float:
+        """Time of the time-optimal timing [s] (before any jerk limit)."""
         return float(self.t[-1])
 
     def state(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """s, s', s'' at times ``t`` [s] (s'' constant on each grid segment)."""
+        """s [-], s' [1/s], s'' [1/s^2] at times ``t`` [s] (s'' constant on each grid
+        segment of the optimum, piecewise linear in time on a jerk-limited timing)."""
         tt = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        if self.timing is not None:
+            return self.timing.state(tt)
         k = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, len(self.t) - 2)
         u = np.diff(self.x) / (2.0 * np.diff(self.s))
         h = tt - self.t[k]
@@ -154,7 +181,7 @@ class MachinePlan:
         counts: dict[str, int] = {}
         for k, a in zip(self.binding, self.binding_axis, strict=True):
             counts[f"{k} {int(a)}"] = counts.get(f"{k} {int(a)}", 0) + 1
-        return {
+        out: dict[str, Any] = {
             "machine": self.machine,
             "path": self.path.name,
             "duration_s": self.duration,
@@ -163,6 +190,10 @@ class MachinePlan:
             "peak_utilisation": {k: float(np.max(v)) for k, v in self.utilisation.items()},
             "binding_grid_points": dict(sorted(counts.items(), key=lambda kv: -kv[1])),
         }
+        if self.max_jerk is not None:
+            out["optimal_duration_s"] = self.optimal_duration
+            out["max_jerk_si"] = [float(j) for j in self.max_jerk]
+        return out
 
 
 def _check_poses(eng: ChainEngine, path: TaskPath, s: FloatArray, max_condition: float) -> Any:
@@ -248,6 +279,75 @@ def utilisation(
     return out
 
 
+def _at(ap: AxisPath, s: FloatArray) -> tuple[AxisPath, FloatArray]:
+    """``ap`` interpolated at ``s`` (linear in s), and d3 = d(d2)/ds there."""
+    grid = ap.s
+
+    def lerp(arr: FloatArray) -> FloatArray:
+        return np.stack([np.interp(s, grid, arr[:, i]) for i in range(arr.shape[1])], axis=1)
+
+    d3 = np.gradient(ap.d2, grid, axis=0)
+    out = AxisPath(
+        s,
+        lerp(ap.position),
+        lerp(ap.d1),
+        lerp(ap.d2),
+        lerp(ap.force_u),
+        lerp(ap.force_x),
+        lerp(ap.force_0),
+        ap.drives,
+    )
+    return out, lerp(d3)
+
+
+def limit_machine_jerk(
+    eng: ChainEngine,
+    path: TaskPath,
+    optimal: TimedPath,
+    lims: list[Limit],
+    guard: float,
+    max_jerk: FloatArray,
+    windows: int = 16,
+) -> TimedPath:
+    """The shortest smoothed, slowed-down ``optimal`` with every actuator's |jerk| within
+    ``max_jerk`` [m/s^3 or rad/s^3, per axis] and every row of ``lims`` met.
+
+    The actuators' coefficients come from the engine on JERK_DENSE_SAMPLES points of
+    the path, interpolated at each candidate's samples (as the paper's
+    :func:`pm_pin.planning.jerk.limit_jerk` does); the search is
+    :func:`pm_pin.planning.jerk.smooth_and_slow`.
+    """
+    s = np.linspace(0.0, 1.0, JERK_DENSE_SAMPLES)
+    pp = path.evaluate(s)
+    d, fu, fx, f0 = path_efforts(eng, pp.position, pp.R, pp.dp, pp.w, pp.dp_s, pp.w_s)
+    drives = tuple(a.drive for a in eng.machine.actuators)
+    dense = AxisPath(s, d.position, d.rate, d.acceleration, fu, fx, f0, drives)
+    torque = next(lim for lim in lims if isinstance(lim, Torque))
+
+    def factor(s: FloatArray, sd: FloatArray, sdd: FloatArray, sddd: FloatArray) -> float:
+        ap, d3 = _at(dense, s)
+        # torque parabolas that hold just above the candidate's motor speeds
+        speed = torque.motor_speed_per_rate(ap.d1) * sd[:, None]
+        state = Relinearisation(speed * 1.01 + 1e-9, np.zeros(len(s), dtype=bool))
+        lam = rows_factor(build(ap, lims, guard, state), sd, sdd)
+        if not math.isfinite(lam):
+            return math.inf
+        return max(lam, jerk_factor(axis_jerk(ap.d1, ap.d2, d3, sd, sdd, sddd), max_jerk), 1.0)
+
+    return smooth_and_slow(optimal, factor, windows)
+
+
+def _jerk_limits(max_jerk: ArrayLike, n_axes: int) -> FloatArray:
+    """``max_jerk`` as one finite positive limit per axis, (n_axes,)."""
+    j = np.asarray(max_jerk, dtype=float)
+    if j.ndim > 1 or (j.ndim == 1 and len(j) != n_axes):
+        raise ValueError(f"max_jerk: one value or one per actuator ({n_axes}), got {j.shape}")
+    out = np.broadcast_to(j, (n_axes,)).copy()
+    if not np.all(np.isfinite(out) & (out > 0.0)):
+        raise ValueError(f"max_jerk must be finite and > 0 (m/s^3 or rad/s^3), got {out}")
+    return out
+
+
 def plan_machine(
     machine: Machine,
     path: TaskPath,
@@ -260,16 +360,21 @@ def plan_machine(
     max_condition: float = DEFAULT_MACHINE_MAX_CONDITION,
     engine: ChainEngine | None = None,
     extra_limits: tuple[Limit, ...] = (),
+    max_jerk: ArrayLike | None = None,
 ) -> MachinePlan:
     """The fastest rest-to-rest timing of ``path`` on ``machine`` (module docstring).
 
     ``extra_limits``: further :class:`~pm_pin.planning.limits.Limit` objects to honour.
+    ``max_jerk``: an actuator jerk limit, one for all or one per actuator, [m/s^3] for
+    a prismatic and [rad/s^3] for a revolute one: the optimum is then smoothed
+    (module docstring).
 
     Raises:
         InfeasibleMotion: a pose no timing can run (where on the path and why), a
             force a motor cannot hold at rest, or limits that leave no speed.
     """
     n = validate.integer(grid, "grid", lo=10, hi=100_000)
+    jmax = None if max_jerk is None else _jerk_limits(max_jerk, machine.n_actuated)
     g = validate.number(guard, "guard", lo=0.0, hi=0.1, hi_open=True)
     gen = StepGenerator() if stepgen is None else stepgen
     eng = ChainEngine(machine) if engine is None else engine
@@ -317,6 +422,11 @@ def plan_machine(
     which = np.argmax(flat, axis=1)
     sd = np.sqrt(x)
     t = np.concatenate([[0.0], np.cumsum(2.0 * np.diff(s) / (sd[:-1] + sd[1:]))])
+    timing = None
+    if jmax is not None:
+        # a TimedPath only carries its path along: the search uses the timing alone
+        optimal = from_grid(path, s, x)  # type: ignore[arg-type]
+        timing = limit_machine_jerk(eng, path, optimal, lims, g, jmax)
     return MachinePlan(
         machine=machine.name,
         path=path,
@@ -328,4 +438,6 @@ def plan_machine(
         binding_axis=(which % na + 1).astype(float),
         utilisation=util,
         passes=passes,
+        timing=timing,
+        max_jerk=jmax,
     )
