@@ -79,3 +79,23 @@ def test_a_jerk_limit_per_actuator_is_checked() -> None:
         plan_machine(m, path, grid=40, max_jerk=[1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="> 0"):
         plan_machine(m, path, grid=40, max_jerk=[1.0, -2.0])
+
+
+def test_the_cli_takes_the_jerk_in_the_machine_files_units(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """--max-jerk-deg-s3 on the five-bar: 500 rad/s^3 written as deg/s^3 gives the library's
+    plan; mm/s^3 on a machine without prismatic actuators is refused (exit 2)."""
+    import json
+    import math
+
+    from pm_pin.cli import main
+
+    toml = str(ROOT / "machines" / "five_bar" / "five_bar.toml")
+    argv = ["machine", "plan", toml, "--trajectory", "circle", "--grid", "120", "--json"]
+    assert main([*argv, "--max-jerk-deg-s3", str(math.degrees(500.0))]) == 0
+    out = json.loads(capsys.readouterr().out)
+    _, limited = plans("five_bar", "circle", 500.0)
+    assert out["duration_s"] == pytest.approx(limited.duration, rel=1e-9)
+    assert out["max_jerk_si"] == pytest.approx([500.0, 500.0], rel=1e-12)
+    assert main([*argv, "--max-jerk-mm-s3", "5000"]) == 2

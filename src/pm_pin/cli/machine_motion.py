@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from typing import TYPE_CHECKING, Any
@@ -93,6 +94,24 @@ def _cmd_size(args: argparse.Namespace) -> int:
     return 0 if report.passed else 1
 
 
+def _jerk_limits(args: argparse.Namespace, m: Machine) -> list[float] | None:
+    """Per-actuator jerk limits in SI [m/s^3] or [rad/s^3] from the flags in the
+    machine file's units (mm/s^3 for prismatic, deg/s^3 for revolute actuators)."""
+    given = {"mm": args.max_jerk_mm_s3, "deg": args.max_jerk_deg_s3}
+    if all(v is None for v in given.values()):
+        return None
+    units = m.units()
+    for unit, value in given.items():
+        if value is None and unit in units:
+            raise UsageError(
+                f"--max-jerk-{unit}-s3: {m.name} has {unit} actuators; give their jerk limit too"
+            )
+        if value is not None and unit not in units:
+            raise UsageError(f"--max-jerk-{unit}-s3: {m.name} has no {unit} actuator")
+    si = {"mm": 1e-3, "deg": math.pi / 180.0}  # per mm, per deg
+    return [float(given[u] or 0.0) * si[u] for u in units]
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from pm_pin.machine.model import Machine
     from pm_pin.machine.protocol import InfeasibleMotion
@@ -105,8 +124,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if os.path.isfile(args.trajectory):
         raise UsageError("--trajectory: machine plan takes a built-in path (a CSV path: not yet)")
     path = _path(args, m)
+    jerk = _jerk_limits(args, m)
     try:
-        plan = plan_machine(m, path, limits=args.limits, grid=int(args.grid))
+        plan = plan_machine(m, path, limits=args.limits, grid=int(args.grid), max_jerk=jerk)
         check = size_machine(m, plan.trajectory(2001))
     except InfeasibleMotion as exc:
         sys.stderr.write(f"pm-pin machine plan: {exc}\n")
@@ -127,6 +147,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"{m.name}: {path.name} in {plan.duration:.4f} s with the {args.limits} limits "
             f"({len(plan.s)} grid points, {plan.passes} passes)"
         )
+        if jerk is not None:
+            print(f"jerk-limited: the time-optimal timing takes {plan.optimal_duration:.4f} s")
         print(
             "binding (grid points): "
             + ", ".join(f"{k}: {v}" for k, v in out["binding_grid_points"].items())
@@ -211,6 +233,18 @@ def register(msub: argparse._SubParsersAction[Parser]) -> None:
         type=number(10, 100_000, integer=True),
         default=200,
         help="grid points along the path (200)",
+    )
+    p.add_argument(
+        "--max-jerk-mm-s3",
+        type=number(1e-6, 1e12),
+        default=None,
+        help="jerk limit of the prismatic actuators [mm/s^3]: the optimum smoothed",
+    )
+    p.add_argument(
+        "--max-jerk-deg-s3",
+        type=number(1e-6, 1e12),
+        default=None,
+        help="jerk limit of the revolute actuators [deg/s^3]: the optimum smoothed",
     )
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     p.add_argument(
