@@ -204,6 +204,36 @@ class AxisDrive:
         inertia = self.motor.rotor_inertia + self.transmission.inertia
         return load + inertia * self.transmission.motor_angle(joint_acceleration)
 
+    def reflected_armature(self) -> float:
+        """Rotor plus transmission inertia seen at the joint [kg] or [kg m^2]:
+        J (2 pi / lead)^2."""
+        inertia = self.motor.rotor_inertia + self.transmission.inertia
+        return inertia * (2.0 * math.pi / self.transmission.lead) ** 2
+
+    def commanded_effort(
+        self, q_cmd: ArrayLike, q: ArrayLike, q_dot: ArrayLike
+    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Joint effort [N] or [N m] of a stepper whose rotor lags its command, and lost-step
+        flags: the law of :meth:`pm_pin.drive.Drive.commanded_force` for any transmission.
+
+        T = T_max(omega) sin(N_r (theta_cmd - theta)), the electrical lag capped at
+        pi/2 (past it the motor would lose steps: the flag), T_max the pull-out
+        torque at the rotor's speed omega; effort = 2 pi eta T / lead (the forward
+        efficiency both ways). No rail friction (an axis drive has none).
+
+        Args:
+            q_cmd: Commanded joint value [m] or [rad].
+            q: Actual joint value [m] or [rad].
+            q_dot: Actual joint rate [m/s] or [rad/s].
+        """
+        q_cmd, q, qd = (np.asarray(x, dtype=float) for x in (q_cmd, q, q_dot))
+        tr, motor = self.transmission, self.motor
+        elec = motor.rotor_teeth * tr.motor_angle(q_cmd - q)  # electrical lag [rad]
+        lost = np.abs(elec) > math.pi / 2
+        elec = np.clip(elec, -math.pi / 2, math.pi / 2)
+        t_max = motor.pullout_torque(tr.motor_angle(qd), self.supply_voltage)
+        return 2.0 * math.pi * t_max * np.sin(elec) * tr.efficiency / tr.lead, lost
+
     def pullout_effort(self, joint_rate: ArrayLike) -> FloatArray:
         """Largest joint effort [N] or [N m] the motor gives at a constant joint rate
         [m/s] or [rad/s]: pull-out torque x 2 pi eta / lead (driver peak current

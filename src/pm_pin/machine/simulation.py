@@ -1,26 +1,68 @@
-"""The mechanism under its stepper motors: constrained forward dynamics with the motor law.
+"""A mechanism under its stepper motors: constrained forward dynamics with the motor law.
 
-Each motor pulls its slider towards the commanded travel through the
-torque-angle law and the lead screw (:meth:`pm_pin.drive.Drive.commanded_force`);
-rotor and screw inertia are added to the slider coordinates as reflected
-(armature) inertia J (2 pi / l)^2; the closed chain is integrated by
-:meth:`pm_pin.psus.dynamics.Dynamics.simulate`.
+Each motor pulls its joint towards the commanded value through the
+torque-angle law and its transmission; rotor and transmission inertia are
+added to the actuated coordinates as reflected (armature) inertia
+J (2 pi / l)^2; the closed chain is integrated by
+:meth:`pm_pin.chain.dynamics.ChainDynamics.simulate`. One effort closure
+(:func:`stepper_effort`) serves both:
+
+- :func:`simulate_drive`: the 3-PSU/S under the paper's
+  :class:`~pm_pin.drive.Drive` (:meth:`~pm_pin.drive.Drive.commanded_force`,
+  rail friction included), through :meth:`pm_pin.psus.dynamics.Dynamics.simulate`;
+- :func:`simulate_machine_drive`: any machine file following a plan, each
+  actuator under its own :class:`~pm_pin.drive.transmission.AxisDrive`
+  (:meth:`~pm_pin.drive.transmission.AxisDrive.commanded_effort`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
+from pm_pin.chain.dynamics import SimulationResult
 from pm_pin.drive.drive import Drive
 from pm_pin.psus.dynamics import FloatArray, MechanismSimulation
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.model import Machine
+    from pm_pin.planning.machine_topp import MachinePlan
     from pm_pin.psus.mechanism import Mechanism
+
+#: A stepper law: (commanded, actual, rate) per axis -> (effort, lost-step flags).
+StepperLaw = Callable[[ArrayLike, ArrayLike, ArrayLike], tuple[FloatArray, NDArray[np.bool_]]]
+
+
+def stepper_effort(
+    command: Callable[[float], ArrayLike],
+    law: StepperLaw,
+    idx: ArrayLike,
+    offset: ArrayLike,
+    lost: NDArray[np.bool_],
+) -> Callable[[float, FloatArray, FloatArray], FloatArray]:
+    """The ``effort(t, q, v)`` of :meth:`~pm_pin.chain.dynamics.ChainDynamics.simulate`
+    for steppers: the law of the command at t, the actual values (q at ``idx`` plus
+    ``offset``) and their rates (v at ``idx``), or-ing its flags into ``lost``.
+
+    Args:
+        command: ``command(t) -> (na,)`` commanded actuator values [m or rad].
+        law: The motors' law (e.g. :meth:`pm_pin.drive.Drive.commanded_force`).
+        idx: The actuated coordinates in q and v (the same for a Euclidean chain).
+        offset: Actuator value at the joints' zero [m or rad], (na,).
+        lost: (na,) flags, updated in place.
+    """
+
+    def effort(t: float, q: FloatArray, v: FloatArray) -> FloatArray:
+        force, lag = law(command(t), q[idx] + offset, v[idx])
+        lost[:] |= lag
+        return force
+
+    return effort
 
 
 def simulate_drive(
@@ -47,15 +89,88 @@ def simulate_drive(
     """
     drv = Drive() if drive is None else drive
     dyn = mech.dynamics()
-    idx, offset = dyn.idx_s, dyn.travel_offset
     lost = np.zeros(3, dtype=bool)
-
-    def effort(t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        force, lag = drv.commanded_force(command(t), q[idx] + offset, v[idx])
-        lost[:] |= lag
-        return force
-
+    effort = stepper_effort(command, drv.commanded_force, dyn.idx_s, dyn.travel_offset, lost)
     res = dyn.simulate(
         duration, effort, dt, R0=R0, armature=np.full(3, drv.reflected_armature()), kp=kp, kd=kd
     )
     return replace(res, lost_steps=tuple(bool(x) for x in lost))
+
+
+@dataclass(frozen=True)
+class MachineDriveRun:
+    """A machine plan run under its steppers (:func:`simulate_machine_drive`).
+
+    Attributes:
+        result: The chain's simulation (t [s], q, v, efforts, closure drift).
+        commanded: Commanded actuator values at ``result.t`` [m or rad], (N, na).
+        actual: Actuator values reached [m or rad], (N, na).
+        lost_steps: Per actuator, whether its rotor lagged more than one full
+            step (90 electrical degrees) at some time.
+    """
+
+    result: SimulationResult
+    commanded: FloatArray
+    actual: FloatArray
+    lost_steps: tuple[bool, ...]
+
+    @property
+    def lag(self) -> FloatArray:
+        """Commanded - actual [m or rad], (N, na)."""
+        return self.commanded - self.actual
+
+
+def simulate_machine_drive(
+    machine: Machine,
+    plan: MachinePlan,
+    dt: float = 5e-4,
+    settle: float = 0.0,
+    kp: float | None = None,
+    kd: float | None = None,
+) -> MachineDriveRun:
+    """Run ``plan`` on ``machine`` from rest at its start under every actuator's stepper.
+
+    The command is the chain's IK of the plan's poses on a grid of step ``dt``
+    (the start pose held before, the end pose after), linear in between; each
+    actuator follows :meth:`~pm_pin.drive.transmission.AxisDrive.commanded_effort`
+    with its reflected armature.
+
+    Args:
+        dt: Time step [s] (and the command's grid).
+        settle: Time simulated after the plan's end [s].
+        kp, kd: Baumgarte gains (see :meth:`pm_pin.chain.dynamics.ChainDynamics.simulate`).
+    """
+    from pm_pin.machine.engines import ChainEngine
+
+    eng = ChainEngine(machine)
+    drives = [a.drive for a in machine.actuators]
+    n = max(math.ceil(plan.duration / dt) + 1, 2)
+    tt = np.linspace(0.0, plan.duration, n)
+    pp = plan.path.evaluate(np.clip(plan.state(tt)[0], 0.0, 1.0))
+    Q, ok = eng._solve_q(pp.position, pp.R)
+    if not np.all(ok):  # pragma: no cover - a plan's poses were all reached
+        raise ValueError(f"the plan's pose at t = {tt[int(np.argmin(ok))]:.4f} s is out of reach")
+    cm = machine.cm
+    offset = np.asarray(machine._offset, dtype=float)
+    target = Q[:, cm._idx_actuated_q] + offset
+    cols = range(target.shape[1])
+
+    def command(t: float) -> FloatArray:
+        return np.array([np.interp(t, tt, target[:, i]) for i in cols])
+
+    def law(q_cmd: ArrayLike, q: ArrayLike, qd: ArrayLike) -> tuple[FloatArray, NDArray[np.bool_]]:
+        rows = zip(drives, *(np.asarray(x, dtype=float) for x in (q_cmd, q, qd)), strict=True)
+        out = [d.commanded_effort(c, x, v) for d, c, x, v in rows]
+        return np.array([float(f) for f, _ in out]), np.array([bool(b) for _, b in out])
+
+    lost = np.zeros(len(drives), dtype=bool)
+    if not np.array_equal(cm._idx_actuated_q, cm.idx_actuated):  # pragma: no cover
+        raise ValueError("simulate_machine_drive needs a chain whose actuated q and v agree")
+    effort = stepper_effort(command, law, cm.idx_actuated, offset, lost)
+    arm = np.array([d.reflected_armature() for d in drives])
+    res = eng.dynamics.simulate(
+        Q[0], plan.duration + float(settle), effort, dt, armature=arm, kp=kp, kd=kd
+    )
+    commanded = np.stack([command(float(t)) for t in res.t])
+    actual = res.q[:, cm._idx_actuated_q] + offset
+    return MachineDriveRun(res, commanded, actual, tuple(bool(x) for x in lost))
