@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,7 +31,7 @@ from pm_pin.psus.dynamics import FloatArray, MechanismSimulation
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
-    from pm_pin.planning.machine_topp import MachinePlan
+    from pm_pin.machine.moves import TaskPath
     from pm_pin.psus.mechanism import Mechanism
 
 #: A stepper law: (commanded, actual, rate) per axis -> (effort, lost-step flags).
@@ -97,6 +97,19 @@ def simulate_drive(
     return replace(res, lost_steps=tuple(bool(x) for x in lost))
 
 
+class TimedTaskPath(Protocol):
+    """What a run needs of a plan (e.g. :class:`pm_pin.planning.machine_topp.MachinePlan`,
+    a layer above): its path, its duration [s] and s, s', s'' at times [s]."""
+
+    @property
+    def path(self) -> TaskPath: ...
+
+    @property
+    def duration(self) -> float: ...
+
+    def state(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+
+
 @dataclass(frozen=True)
 class MachineDriveRun:
     """A machine plan run under its steppers (:func:`simulate_machine_drive`).
@@ -122,7 +135,7 @@ class MachineDriveRun:
 
 def simulate_machine_drive(
     machine: Machine,
-    plan: MachinePlan,
+    plan: TimedTaskPath,
     dt: float = 5e-4,
     settle: float = 0.0,
     kp: float | None = None,
