@@ -265,3 +265,128 @@ def test_delta_in_linuxcnc_matches_lineardeltakins(tmp_path: Path) -> None:
         np.testing.assert_allclose(mine["task_cmd"][:3], target, atol=1e-9, rtol=0)
     spread = np.ptp([mv["motor_pos_cmd"] for mv in a["moves"]], axis=0)
     assert np.all(spread > 10.0)  # the poses do move every joint
+
+
+# ------------------------------------------------------------- hexapod vs genhexkins
+#: genhexkins' forward-kinematics settings in the comparison (its LinuxCNC 2.9 defaults,
+#: read with ``halcmd show pin genhexkins``; set explicitly so a changed default shows):
+#: iterations end below 1e-9 [mm], fail past 120 iterations or an error above 500 [mm].
+GENHEX_FK = {"convergence-criterion": 1e-9, "limit-iterations": 120, "max-error": 500.0}
+
+
+def _genhexkins_points(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Base and platform joint points [mm] (6 x 3 each, genhexkins' joint order) from the
+    machine file's header ('base.N.x/y/z = x y z    platform.N.x/y/z = x y z')."""
+    base, plat = np.full((6, 3), np.nan), np.full((6, 3), np.nan)
+    for line in path.read_text().splitlines():
+        words = line.lstrip("# ").split()
+        if len(words) == 10 and words[0].startswith("base.") and words[5].startswith("platform."):
+            n = int(words[0].split(".")[1])
+            base[n] = [float(w) for w in words[2:5]]
+            plat[n] = [float(w) for w in words[7:10]]
+    assert not np.isnan(base).any() and not np.isnan(plat).any(), "header lacks some points"
+    return base, plat
+
+
+def _rpy_legs(
+    base: np.ndarray, plat: np.ndarray, pose: np.ndarray, fixed_axes: bool = True
+) -> np.ndarray:
+    """Leg lengths [mm] at pose X Y Z [mm], A B C [deg] with R = Rz(C) Ry(B) Rx(A)
+    (``fixed_axes=False``: R = Rx(A) Ry(B) Rz(C), the other order, for contrast)."""
+    a, b, c = np.radians(pose[3:6])
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
+    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
+    rot = rz @ ry @ rx if fixed_axes else rx @ ry @ rz
+    tips = pose[:3] + plat @ rot.T
+    result: np.ndarray = np.linalg.norm(tips - base, axis=1)
+    return result
+
+
+def _hexapod_program(m: Machine, box: tuple[np.ndarray, np.ndarray]) -> list[str]:
+    """The export's program, then A, B, C alone (positive and negative) and a mixed pose."""
+    lo, hi = box
+    home = m.home_task * _units(m)[0]
+    lines = lm.program_lines(m, box)[:-1]
+    for k in (3, 4, 5):
+        for f in (0.6, -0.6):
+            t = home.copy()
+            t[k] = home[k] + f * (hi[k] - home[k] if f > 0 else home[k] - lo[k])
+            lines.append("G0 " + " ".join(f"{ax}{v:.4f}" for ax, v in zip(m.task, t, strict=True)))
+    mixed = home + np.array([0.4, -0.3, 0.5, 0.5, -0.5, 0.5]) * (hi - home)
+    lines.append("G0 " + " ".join(f"{ax}{v:.4f}" for ax, v in zip(m.task, mixed, strict=True)))
+    lines.append(lm.program_lines(m, box)[-1])
+    return lines
+
+
+def test_hexapod_header_points_are_the_machine() -> None:
+    """The genhexkins points in the file's header are the URDF's: the chain engine's IK
+    equals |base - (P + R platform)| with R = Rz(C) Ry(B) Rx(A), at home and tilted."""
+    m = Machine.load(HEXAPOD)
+    base, plat = _genhexkins_points(HEXAPOD)
+    tu, ju = _units(m)
+    q = m.cm.q_home
+    for pose in ([0, 0, 250, 0, 0, 0], [10, -20, 240, 8, 0, 0], [-5, 15, 260, 0, -7, 12],
+                 [12, 9, 255, -6, 9, -11]):  # fmt: skip
+        t = np.array(pose, dtype=float)
+        q = m.ik_q(t / tu, q)
+        legs = m.from_joint(m.cm.actuated(q)) * ju
+        np.testing.assert_allclose(legs, _rpy_legs(base, plat, t), atol=1e-7, rtol=0)
+        if np.count_nonzero(t[3:]) > 1:  # the check sees the sense and order of rotations
+            flipped = t * [1, 1, 1, -1, -1, -1]
+            assert np.max(np.abs(legs - _rpy_legs(base, plat, flipped))) > 1.0
+            assert np.max(np.abs(legs - _rpy_legs(base, plat, t, fixed_axes=False))) > 0.01
+
+
+@pytest.mark.integration
+def test_hexapod_in_linuxcnc_matches_genhexkins(tmp_path: Path) -> None:
+    """The same MDI program (X Y Z and A B C moves) in real LinuxCNC, our component vs
+    genhexkins with the header's base and platform points, on the same INI and HAL: every
+    move's leg lengths (HAL joint.N.motor-pos-cmd) agree to 1e-6 mm with no conversion
+    of A B C, and genhexkins' own equal |base - (P + Rz(C) Ry(B) Rx(A) platform)|."""
+    m = Machine.load(HEXAPOD)
+    base, plat = _genhexkins_points(HEXAPOD)
+    box = lm.axis_box(m)
+    mdi = _hexapod_program(m, box)
+    setup = [
+        f"setp genhexkins.{part}.{n}.{ax} {float(pts[n, k])!r}"
+        for part, pts in (("base", base), ("platform", plat))
+        for n in range(6)
+        for k, ax in enumerate("xyz")
+    ]
+    setup += [f"setp genhexkins.{k} {v}" for k, v in GENHEX_FK.items()]
+    setup += ["setp genhexkins.spindle-offset 0", "setp genhexkins.tool-offset 0"]
+    ours, theirs = tmp_path / "ours", tmp_path / "theirs"
+    common: dict[str, Any] = {"name": COMP, "display": "./display.sh", "box": box}
+    common["steppers"] = False  # joints looped back: only the kinematics differ
+    lm.write_machine_linuxcnc(m, ours, **common)
+    lm.write_machine_linuxcnc(m, theirs, **common, kinematics="genhexkins", kinematics_setup=setup)
+    a = _run_linuxcnc(ours, 6, mdi, comp=True)
+    b = _run_linuxcnc(theirs, 6, mdi, comp=False)
+    assert a["errors"] == [] and b["errors"] == [], (a["errors"], b["errors"])
+    assert len(a["moves"]) == len(b["moves"]) == len(mdi) >= 12
+    home = lm._world_home(m)
+    home_legs = _rpy_legs(base, plat, home)
+    # [TRAJ] HOME starts genhexkins' iterative FK after homing (from 0 it stays at 0)
+    np.testing.assert_allclose(b["homed_task"], home, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(a["homed_task"], home, atol=1e-6, rtol=0)
+    worst = 0.0
+    for mine, ref, line in zip(a["moves"], b["moves"], mdi, strict=True):
+        target = np.array([float(w[1:]) for w in line.split()[1:]])
+        # joint_cmd: leg lengths; motor_pos_cmd: the same less the home legs (the loop
+        # back reads 0 at homing, so LinuxCNC's motor offset is the home length)
+        np.testing.assert_allclose(ref["joint_cmd"], _rpy_legs(base, plat, target),
+                                   atol=1e-6, rtol=0, err_msg=line)  # fmt: skip
+        np.testing.assert_allclose(np.subtract(ref["joint_cmd"], ref["motor_pos_cmd"]),
+                                   home_legs, atol=1e-9, rtol=0)  # fmt: skip
+        np.testing.assert_allclose(mine["motor_pos_cmd"], ref["motor_pos_cmd"], atol=1e-6,
+                                   rtol=0, err_msg=line)  # fmt: skip
+        np.testing.assert_allclose(mine["task_cmd"], target, atol=1e-9, rtol=0, err_msg=line)
+        np.testing.assert_allclose(ref["task_cmd"], target, atol=1e-9, rtol=0, err_msg=line)
+        worst = max(worst, float(np.max(np.abs(np.subtract(mine["motor_pos_cmd"],
+                                                           ref["motor_pos_cmd"])))))  # fmt: skip
+    print(f"largest leg difference, pm_pin vs genhexkins: {worst:.3g} mm")
+    spread = np.ptp([mv["motor_pos_cmd"] for mv in a["moves"]], axis=0)
+    assert np.all(spread > 5.0)  # the poses do move every leg
+    angles = np.array([mv["task_cmd"][3:6] for mv in a["moves"]])
+    assert np.all(np.ptp(angles, axis=0) > 5.0)  # and turn about every axis

@@ -700,6 +700,14 @@ def _rate_gain(machine: Machine, lo: FloatArray, hi: FloatArray) -> FloatArray:
 
 
 # ------------------------------------------------------------- INI, HAL, program
+def _world_home(machine: Machine) -> FloatArray:
+    """The home pose as LinuxCNC's X Y Z A B C [mm, deg] (0 for letters outside the task)."""
+    pose = np.zeros(6)
+    for k, letter in enumerate(machine.task):
+        pose[_LETTERS.index(letter)] = machine.home_task[k] * _task_units(machine)[k]
+    return pose
+
+
 def ini_source(
     machine: Machine,
     name: str,
@@ -772,6 +780,9 @@ JOINTS = {n}
 
 [TRAJ]
 COORDINATES = {" ".join(machine.task)}
+# The machine's home pose, X Y Z [mm] A B C [deg]: where LinuxCNC starts the forward
+# kinematics after homing (an iterative one such as genhexkins needs a start near it).
+HOME = {" ".join(_ini(x) for x in _world_home(machine))}
 LINEAR_UNITS = mm
 ANGULAR_UNITS = degree
 # Speeds of one coordinate at a time that keep every joint under its limits on the

@@ -8,7 +8,8 @@ Environment: ``PM_PIN_LCNC_PLAN`` (JSON: ``{"timeout_s": 20, "joints": 3, "mdi":
 ...]}``) and ``PM_PIN_LCNC_RESULT`` (the JSON written). It resets E-stop, turns the
 machine on, homes every joint, then sends each line in MDI mode, waits until motion is
 idle and in position, and records ``joint.N.motor-pos-cmd`` (HAL, [mm or deg]), the
-commanded task position (X Y Z [mm], A B C [deg]) and the error messages.
+commanded task position (X Y Z [mm], A B C [deg]) and the error messages; and
+the task position after homing (``homed_task``: the forward kinematics of the home joints).
 """
 
 from __future__ import annotations
@@ -74,6 +75,9 @@ def main() -> int:
         cmd.home(-1)
         cmd.wait_complete(timeout)
         wait("all joints homed", lambda s: all(s.homed[:n]))
+        time.sleep(0.05)
+        st.poll()
+        result["homed_task"] = list(st.position[:6])  # the forward kinematics at home
         mode(lc.MODE_MDI)
         for line in plan["mdi"]:
             drain()
