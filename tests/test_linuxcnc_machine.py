@@ -5,7 +5,9 @@
   lineardeltakins (its Python module, under /usr/bin/python3).
 - Real headless LinuxCNC (integration): the same MDI program on the delta under our
   component and under lineardeltakins (R = 120 mm, L = 250 mm, the machine file's
-  geometry), joint commands read from HAL (joint.N.motor-pos-cmd) after every move.
+  geometry), joint commands read from HAL (joint.N.motor-pos-cmd) after every move;
+  and on the hexapod under our component and under genhexkins (the machine file's
+  header points), X Y Z and A B C moves, no conversion of A B C.
 """
 
 from __future__ import annotations

@@ -14,7 +14,8 @@ machine file describes (:mod:`pm_pin.machine.file`):
 - ``<name>.ini``, ``<name>.hal``: one joint per actuator (limits, velocity and
   acceleration from the machine file, the step ``SCALE`` from its drive), software
   step generators with the loop closed on their count, the task letters as
-  ``[TRAJ] COORDINATES`` with a box of axis limits (:func:`axis_box`); ``<name>.ngc``,
+  ``[TRAJ] COORDINATES`` with a box of axis limits (:func:`axis_box`) and ``[TRAJ] HOME``
+  the home pose (where LinuxCNC starts the forward kinematics); ``<name>.ngc``,
   a short program inside the box; ``<name>.tbl`` and ``<name>.var``.
 
 **Kinematics.** Inverse: the core's closed-loop IK (``pmc_ik``) of the tool frame
