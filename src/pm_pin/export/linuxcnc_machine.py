@@ -14,7 +14,8 @@ machine file describes (:mod:`pm_pin.machine.file`):
 - ``<name>.ini``, ``<name>.hal``: one joint per actuator (limits, velocity and
   acceleration from the machine file, the step ``SCALE`` from its drive), software
   step generators with the loop closed on their count, the task letters as
-  ``[TRAJ] COORDINATES`` with a box of axis limits (:func:`axis_box`); ``<name>.ngc``,
+  ``[TRAJ] COORDINATES`` with a box of axis limits (:func:`axis_box`) and ``[TRAJ] HOME``
+  the home pose (where LinuxCNC starts the forward kinematics); ``<name>.ngc``,
   a short program inside the box; ``<name>.tbl`` and ``<name>.var``.
 
 **Kinematics.** Inverse: the core's closed-loop IK (``pmc_ik``) of the tool frame
@@ -700,6 +701,14 @@ def _rate_gain(machine: Machine, lo: FloatArray, hi: FloatArray) -> FloatArray:
 
 
 # ------------------------------------------------------------- INI, HAL, program
+def _world_home(machine: Machine) -> FloatArray:
+    """The home pose as LinuxCNC's X Y Z A B C [mm, deg] (0 for letters outside the task)."""
+    pose = np.zeros(6)
+    for k, letter in enumerate(machine.task):
+        pose[_LETTERS.index(letter)] = machine.home_task[k] * _task_units(machine)[k]
+    return pose
+
+
 def ini_source(
     machine: Machine,
     name: str,
@@ -772,6 +781,9 @@ JOINTS = {n}
 
 [TRAJ]
 COORDINATES = {" ".join(machine.task)}
+# The machine's home pose, X Y Z [mm] A B C [deg]: where LinuxCNC starts the forward
+# kinematics after homing (an iterative one such as genhexkins needs a start near it).
+HOME = {" ".join(_ini(x) for x in _world_home(machine))}
 LINEAR_UNITS = mm
 ANGULAR_UNITS = degree
 # Speeds of one coordinate at a time that keep every joint under its limits on the
