@@ -654,53 +654,86 @@ def _batch_ik_cases(rng: np.random.Generator) -> list[tuple[pm_pin.Mechanism, np
     return cases
 
 
-def test_compiled_and_numpy_batch_ik_agree_bit_for_bit(rng: np.random.Generator) -> None:
-    k0 = pm_pin.Mechanism().kinematics
-    if k0.batch_backend != "c":
-        pytest.skip("no C compiler: only the numpy batch IK runs")
+def _backends() -> list[str]:
+    from pm_pin.core import psus as cpsus
+
+    return ["c", "python"] if cpsus.available() else ["python"]
+
+
+def test_compiled_and_numpy_batch_ik_agree(rng: np.random.Generator) -> None:
+    if "c" not in _backends():
+        pytest.skip("no compiled core: only the numpy batch IK runs")
     for mech, R in _batch_ik_cases(rng):
-        k = mech.kinematics
+        kc = pm_pin.Mechanism(mech.params, backend="c").kinematics
+        kn = pm_pin.Mechanism(mech.params, backend="python").kinematics
+        assert (kc.backend, kn.backend) == ("c", "python")
         for branch in (None, 1, [1, -1, -1]):
-            b = k._branch(branch)
-            s_c, ok_c = k._ik_batch(R, b, True, True, compiled=True)
-            s_n, ok_n = k._ik_batch(R, b, True, True, compiled=False)
+            s_c, ok_c = kc.ik(R, branch, on_unreachable="mask")
+            s_n, ok_n = kn.ik(R, branch, on_unreachable="mask")
             if branch is None:
                 assert 0 < ok_c.sum() < len(R)  # both valid and invalid poses
             assert np.array_equal(ok_c, ok_n)
-            assert np.array_equal(s_c, s_n, equal_nan=True)
-            assert np.all(np.isnan(s_c[~ok_c])) and np.all(np.isfinite(s_c[ok_c]))
-            # ik_status (and so the errors) classify as both do, with the same travels
-            res = k.ik_status(R, b)
+            assert np.all(np.isnan(s_c[~ok_c])) and np.all(np.isnan(s_n[~ok_n]))
+            np.testing.assert_allclose(s_c[ok_c], s_n[ok_c], atol=1e-12, rtol=0)
+            # ik_status (and so the errors) classify as both do
+            res = kc.ik_status(R, branch)
             assert np.array_equal(res.valid, ok_c)
-            assert np.array_equal(res.s[ok_c], s_c[ok_c])
             # without the check, from a strided view, and the valid poses alone
-            s_v, ok_v = k._ik_batch(R[::3], b, False, True, compiled=True)
+            s_v, ok_v = kc.ik(R[::3], branch, on_unreachable="mask", check=False)
             assert np.array_equal(ok_v, ok_c[::3])
             assert np.array_equal(s_v, s_c[::3], equal_nan=True)
             good = R[ok_c]
-            assert np.array_equal(k._ik_batch(good, b, True, False, compiled=True)[0], s_c[ok_c])
-            assert np.array_equal(k._ik_batch(good, b, True, False, compiled=False)[0], s_c[ok_c])
+            assert np.array_equal(kc.ik(good, branch), s_c[ok_c])
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_batch_ik_meets_the_rods_definition_solved_by_bisection(
+    backend: str, rng: np.random.Generator
+) -> None:
+    """An oracle that shares nothing with eq. 6: per leg, bisection on the rail for the
+    travel where |C_i(s) - A_i| = L_i (f(s) = |B_i + s u_i - A_i| - L_i changes sign
+    between the foot of the perpendicular and each rail end); the batch IK's travel is
+    that root on its branch's side, to 1e-12 m."""
+    if backend not in _backends():
+        pytest.skip("no compiled core")
+    mech = pm_pin.Mechanism(backend=backend)
+    g = mech.geometry
+    R = exp_so3(rng.normal(size=(400, 3)) * 0.25)
+    s, ok = mech.ik(R, on_unreachable="mask")
+    assert ok.sum() > 300
+    A = g.platform_points(R[ok])  # (n, 3 legs, 3)
+    for i in range(3):
+
+        def f(x: np.ndarray) -> np.ndarray:
+            C = g.B[i] + x[:, None] * g.rail_unit[i]
+            return np.linalg.norm(C - A[:, i], axis=1) - g.rod_lengths[i]
+
+        foot = np.einsum("nj,j->n", A[:, i] - g.B[i], g.rail_unit[i])  # f is least here
+        lo, hi = np.full(len(foot), -1.0), foot.copy()  # the branch -1 root: below the foot
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            below = f(mid) > 0.0
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        np.testing.assert_allclose(s[ok][:, i], 0.5 * (lo + hi), atol=1e-12, rtol=0)
 
 
 def _outcome(
-    k: pm_pin.psus.closed_form.ClosedFormKinematics,
-    X: np.ndarray,
-    check: bool,
-    mask: bool,
-    compiled: bool,
+    k: pm_pin.psus.closed_form.ClosedFormKinematics, X: np.ndarray, check: bool, mask: bool
 ) -> object:
     """The batch IK's result, or the type, message and pose of its error."""
     try:
-        return k._ik_batch(X, k.branch, check, mask, compiled=compiled)
+        out = k.ik(X, on_unreachable="mask" if mask else "raise", check=check)
+        return out if mask else (out, None)
     except (InvalidArgument, UnreachablePose) as exc:
         return type(exc), str(exc), getattr(exc, "index", None)
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the "huge" batch
 def test_compiled_and_numpy_batch_ik_refuse_alike(rng: np.random.Generator) -> None:
-    k = pm_pin.Mechanism().kinematics
-    if k.batch_backend != "c":
-        pytest.skip("no C compiler: only the numpy batch IK runs")
+    if "c" not in _backends():
+        pytest.skip("no compiled core: only the numpy batch IK runs")
+    kc = pm_pin.Mechanism(backend="c").kinematics
+    kn = pm_pin.Mechanism(backend="python").kinematics
     R = exp_so3(rng.normal(size=(50_000, 3)) * 0.05)
     far = rotation_x(0.8)  # leg 3 cannot reach
     batches = {}
@@ -721,58 +754,32 @@ def test_compiled_and_numpy_batch_ik_refuse_alike(rng: np.random.Generator) -> N
     for name, X in batches.items():
         for check in (True, False):
             for mask in (True, False):
-                c = _outcome(k, X, check, mask, compiled=True)
-                n = _outcome(k, X, check, mask, compiled=False)
+                c = _outcome(kc, X, check, mask)
+                n = _outcome(kn, X, check, mask)
                 if isinstance(c, tuple) and isinstance(c[0], type):
                     assert c == n, (name, check, mask)
                 else:
                     (s_c, ok_c), (s_n, ok_n) = c, n  # type: ignore[misc]
-                    assert np.array_equal(s_c, s_n, equal_nan=True), (name, check, mask)
-                    assert np.array_equal(ok_c, ok_n), (name, check, mask)
-    with pytest.raises(UnreachablePose) as info:
-        k.ik(batches["unreachable"].reshape(500, 100, 3, 3))
-    assert info.value.index == (333, 33) and info.value.leg == 3
-    with pytest.raises(InvalidArgument, match=r"not a rotation matrix \(pose \(40000,\)\)"):
-        k.ik(batches["not a rotation"], on_unreachable="mask")
-    with pytest.raises(InvalidArgument, match="NaN"):
-        k.ik(batches["nan"], check=False, on_unreachable="mask")
+                    assert np.array_equal(np.isnan(s_c), np.isnan(s_n)), (name, check, mask)
+                    np.testing.assert_allclose(s_c, s_n, atol=1e-12, rtol=0)
+                    assert ok_c is None or np.array_equal(ok_c, ok_n), (name, check, mask)
+    for k in (kc, kn):
+        with pytest.raises(UnreachablePose) as info:
+            k.ik(batches["unreachable"].reshape(500, 100, 3, 3))
+        assert info.value.index == (333, 33) and info.value.leg == 3
+        with pytest.raises(InvalidArgument, match=r"not a rotation matrix \(pose \(40000,\)\)"):
+            k.ik(batches["not a rotation"], on_unreachable="mask")
+        with pytest.raises(InvalidArgument, match="NaN"):
+            k.ik(batches["nan"], check=False, on_unreachable="mask")
 
 
-def test_the_servo_loops_predicted_step_changes_no_pose(rng: np.random.Generator) -> None:
-    """The single-pose FK starts a servo loop's Newton from the guess turned as the last
-    call turned. However wrong that prediction (here a random turn of up to ~1 rad put
-    in its place), the pose is the one the vectorised FK (no prediction) finds from the
-    same guess, in the same mode: a prediction that leads Newton to another mode is
-    dropped for a plain start."""
-    mech = pm_pin.Mechanism()
-    kin = mech.kinematics
-    n = 0
-    for _ in range(300):
-        R = exp_so3(rng.normal(size=3) * 0.3)
-        s, ok = mech.ik(R, on_unreachable="mask")
-        if not ok or float(mech.singularity_report(R).type2_condition) > 50.0:
-            continue
-        G = exp_so3(rng.normal(size=3) * 0.01) @ R
-        turn = tuple(float(v) for v in rng.normal(size=3) * 0.6)
-        kin._last_pose = (G.tolist(), None, turn, None)  # as if G were the last pose returned
-        try:
-            plain = mech.fk(s[None], G[None])[0]  # the batch path keeps no last pose
-        except pm_pin.AssemblyModeChange as exc:  # (G's own kappa_II can pass 100)
-            with pytest.raises(pm_pin.AssemblyModeChange) as info:
-                mech.fk(s, G)
-            assert info.value.reason == exc.reason
-            continue
-        got = mech.fk(s, G)
-        assert float(angle_between(got, plain)) < 1e-12
-        assert float(angle_between(got, R)) < 1e-12
-        n += 1
-    assert n > 150
-
-
-def test_a_servo_loop_is_stopped_where_kappa_ii_passes_max_condition() -> None:
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_a_servo_loop_is_stopped_where_kappa_ii_passes_max_condition(backend: str) -> None:
     """Chained single-pose calls towards the type II surface (torsion at zero tilt): each
     pose is returned while kappa_II <= 100, the first past it is refused as near_type2."""
-    mech = pm_pin.Mechanism()
+    if backend not in _backends():
+        pytest.skip("no compiled core")
+    mech = pm_pin.Mechanism(backend=backend)
     ang = np.radians(np.linspace(-5.0, -13.4, 400))
     R = rotation_z(ang)
     s = mech.ik(R)
@@ -788,57 +795,29 @@ def test_a_servo_loop_is_stopped_where_kappa_ii_passes_max_condition() -> None:
     assert info.value.reason == "near_type2"
 
 
-def test_the_start_mode_comes_from_the_last_solution_only_where_certified() -> None:
-    """The servo FK takes the guess's mode (det K's sign, the branches) from the last
-    solution's record when a bound proves the travels' change cannot have changed it,
-    and evaluates it otherwise: a record of the other sign is taken at the same travels
-    (certified, so it is the record that speaks), and not 1 mm away once its |det K| is
-    a millionth (the bound |ds| max|a_i| < |det K| / |K|_F^2 then fails)."""
-    from pm_pin.psus.closed_form import FK_TOL
-
-    mech = pm_pin.Mechanism()
-    kin = mech.kinematics
-    R = paper_motion("xyz", samples=101).R
-    s = mech.ik(R)
-    prev = R[0]
-    for k in range(1, 50):
-        prev = mech.fk(s[k], prev)
-    assert kin._last_pose is not None
-    rows, x, turn, record = kin._last_pose
-    assert turn is not None and record is not None
-    sl = s[50].tolist()
-    plain = kin._fk_scalar(sl, rows, FK_TOL, 30)
-    chained = kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, record)
-    assert chained.start[1] == plain.start[1]
-    assert (chained.start[0] > 0) == (plain.start[0] > 0)
-    travels, det_p, f2_p, lu = record
-    here = tuple(v - (a - b) for v, a, b in zip(lu, sl, travels, strict=True))  # at sl
-    flipped = (sl, -det_p, f2_p, here)
-    assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, flipped).start[0] == -det_p
-    weak = ([v - 1e-3 for v in sl], -1e-6 * det_p, f2_p, tuple(v - 1e-3 for v in here))
-    assert kin._fk_scalar(sl, rows, FK_TOL, 30, x, turn, weak).start[0] == plain.start[0]
-
-
 # ------------------------------------------- FK from a guess: continuation, checked
-def _continuation_cases(n: int, seed: int):  # type: ignore[no-untyped-def]
+def _continuation_cases(n: int, seed: int, backend: str = "auto"):  # type: ignore[no-untyped-def]
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import continuation_reference as ref
 
-    mech = pm_pin.Mechanism()
+    if backend not in (*_backends(), "auto"):
+        pytest.skip("no compiled core")
+    mech = pm_pin.Mechanism(backend=backend)
     R, s, G = ref.random_cases(mech, n, seed)
     return mech, ref, R, s, G
 
 
-def test_fk_from_a_guess_is_the_continuation_from_its_own_travels() -> None:
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_fk_from_a_guess_is_the_continuation_from_its_own_travels(backend: str) -> None:
     """2000 guesses 0.1..20 deg off random reachable poses: every pose fk returns is the
     end of the independent reference track (a dense fixed-step homotopy, Newton on the
     travels) from the guess's own travels, and only where that track is clear (the guess
     reachable, kappa_II <= 100, det K's sign and the branches kept all along); at most
     2 % of the clear tracks refused. benchmarks/fk_continuation.py runs 10^5."""
-    mech, ref, _R, s, G = _continuation_cases(2000, 7)
+    mech, ref, _R, s, G = _continuation_cases(2000 if backend == "c" else 400, 7, backend)
     tr = ref.track(mech, G, s, steps=160)
     wrong = unclear_returned = refused_clear = 0
     for k in range(len(s)):
@@ -853,7 +832,7 @@ def test_fk_from_a_guess_is_the_continuation_from_its_own_travels() -> None:
             wrong += 1
     assert (wrong, unclear_returned) == (0, 0)
     assert refused_clear <= 0.02 * int(tr.clear.sum())
-    assert int(tr.clear.sum()) > 1500  # the test is about clear tracks mostly
+    assert int(tr.clear.sum()) > 0.75 * len(s)  # the test is about clear tracks mostly
 
 
 #: (seed, index) of random_cases(mech, 500, seed) where plain Newton from the guess

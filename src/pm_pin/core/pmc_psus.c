@@ -470,8 +470,7 @@ PMC_PSUS_API int pmc_psus_fk(const pmc_psus *g, const double s[3], const double 
 }
 
 /* ------------------------------------------------------------------------- LinuxCNC */
-/* R = Rx(a) Ry(b) Rz(c), angles [rad] */
-static void psus_rotation_xyz(double a, double b, double c, double *R)
+PMC_PSUS_API void pmc_psus_rotation_xyz(double a, double b, double c, double R[9])
 {
     const double ca = cos(a), sa = sin(a), cb = cos(b), sb = sin(b), cc = cos(c), sc = sin(c);
     R[0] = cb * cc;
@@ -493,7 +492,7 @@ PMC_PSUS_API int pmc_psus_ik_deg(const pmc_psus *g, const double abc[3], double 
         *leg = -1;
         return PMC_PSUS_IK_NOT_FINITE;
     }
-    psus_rotation_xyz(abc[0] * PMC_PSUS_DEG, abc[1] * PMC_PSUS_DEG, abc[2] * PMC_PSUS_DEG, R);
+    pmc_psus_rotation_xyz(abc[0] * PMC_PSUS_DEG, abc[1] * PMC_PSUS_DEG, abc[2] * PMC_PSUS_DEG, R);
     code = pmc_psus_ik(g, R, s, leg);
     if (code == PMC_PSUS_OK) {
         q[0] = s[0] - g->zero[0];
@@ -503,8 +502,8 @@ PMC_PSUS_API int pmc_psus_ik_deg(const pmc_psus *g, const double abc[3], double 
     return code;
 }
 
-/* Newton from R, accepted only in the working mode (branches, det K of the home sign) */
-static int psus_fk_working_mode(const pmc_psus *g, const double s[3], double *R, int *iterations)
+PMC_PSUS_API int pmc_psus_fk_working_mode(const pmc_psus *g, const double s[3], double R[9],
+                                          int *iterations)
 {
     pmc_psus_newton_out out;
     int i, code = pmc_psus_newton(g, s, R, NULL, g->fk_tol, g->fk_max_iter, &out);
@@ -539,11 +538,11 @@ PMC_PSUS_API int pmc_psus_fk_deg(const pmc_psus *g, const double q[3], double ab
     gs[1] = psus_finite(abc[1]) ? abc[1] : 0.0;
     gs[2] = psus_finite(abc[2]) ? abc[2] : 0.0;
     used_home = gs[0] == 0.0 && gs[1] == 0.0 && gs[2] == 0.0;
-    psus_rotation_xyz(gs[0] * PMC_PSUS_DEG, gs[1] * PMC_PSUS_DEG, gs[2] * PMC_PSUS_DEG, R);
-    code = psus_fk_working_mode(g, s, R, iterations);
+    pmc_psus_rotation_xyz(gs[0] * PMC_PSUS_DEG, gs[1] * PMC_PSUS_DEG, gs[2] * PMC_PSUS_DEG, R);
+    code = pmc_psus_fk_working_mode(g, s, R, iterations);
     if (code != PMC_PSUS_OK && code != PMC_PSUS_FK_JOINT_OUT_OF_RANGE && !used_home) {
-        psus_rotation_xyz(0.0, 0.0, 0.0, R); /* once more from home */
-        code = psus_fk_working_mode(g, s, R, &n);
+        pmc_psus_rotation_xyz(0.0, 0.0, 0.0, R); /* once more from home */
+        code = pmc_psus_fk_working_mode(g, s, R, &n);
         *iterations += n;
     }
     if (code != PMC_PSUS_OK)

@@ -179,6 +179,13 @@ PMC_PSUS_API int pmc_psus_ik_deg(const pmc_psus *g, const double abc[3], double 
 PMC_PSUS_API int pmc_psus_fk_deg(const pmc_psus *g, const double q[3], double abc[3],
                                  int *iterations);
 
+/* R = Rx(a) Ry(b) Rz(c), angles [rad]. */
+PMC_PSUS_API void pmc_psus_rotation_xyz(double a, double b, double c, double R[9]);
+/* Newton from R (the guess in, the pose out on success only) with the geometry's fk_tol
+ * and fk_max_iter, accepted only in the working mode: pmc_psus_fk_deg without the retry. */
+PMC_PSUS_API int pmc_psus_fk_working_mode(const pmc_psus *g, const double s[3], double R[9],
+                                          int *iterations);
+
 #ifndef PMC_PSUS_SERVO_ONLY
 /* Forward kinematics of n poses (pmc_psus_fk each): s (n, 3), G (n, 9) in, R (n, 9) and
  * code (n,) out (R is Newton's pose, or the guess where Newton failed). */

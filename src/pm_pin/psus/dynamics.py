@@ -32,7 +32,7 @@ from pm_pin.psus.conditioning import cond3, cond_from_gram
 from pm_pin.rotations import rotation_xyz
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.cdynamics import CompiledMotion, MotionConstants
+    from pm_pin.core.psus import MotionKernel
     from pm_pin.psus.closed_form import ClosedFormKinematics
     from pm_pin.psus.model import PsusModel
     from pm_pin.trajectory import OrientationTrajectory
@@ -93,6 +93,19 @@ class _FloatMath:
 
 
 _F64 = np.dtype(np.float64)
+
+
+_ZERO3 = np.zeros(3)
+
+
+def _c_rates(x: object) -> FloatArray | None:
+    """omega or omega_dot of one motion for the compiled kernel (which checks that they
+    are finite): a float (3,) array as it is, the scalar 0 as zeros; else None."""
+    if type(x) is np.ndarray and x.shape == (3,) and x.dtype is _F64:
+        return x
+    if isinstance(x, int | float) and not isinstance(x, bool) and x == 0:
+        return _ZERO3
+    return None
 
 
 def _plain3(x: object) -> list[float] | None:
@@ -196,8 +209,9 @@ class Dynamics(ChainDynamics):
         self._B, self._u, self._a, self._O = g.B, g.rail_unit, g.a, g.center
         self._L = g.rod_length
         self._Ls = g.rod_lengths.tolist()  # each rod's length (as built; all L by design)
-        # the compiled one-motion kernel (pm_pin.psus.cdynamics), built on first use
-        self._cmotion: CompiledMotion | None = None
+        # the compiled one-motion kernel (pm_pin.core.psus) on the "c" backend, made on
+        # first use
+        self._cmotion: MotionKernel | None = None
         self._cmotion_tried = False
 
     def _prepare_scalar(self) -> None:
@@ -244,44 +258,31 @@ class Dynamics(ChainDynamics):
         if not hasattr(self, "_sf_legs"):  # the last one _prepare_scalar sets
             self._prepare_scalar()
 
-    def _motion_kernel(self) -> CompiledMotion | None:
-        """The compiled one-motion kernel (built on the first call), or None without a
-        C compiler (then the Python kernel runs)."""
+    def _motion_kernel(self) -> MotionKernel | None:
+        """The compiled one-motion kernel (made on the first call) on the kinematics'
+        ``"c"`` backend, else None (then the Python kernel runs)."""
         if not self._cmotion_tried:
-            from pm_pin.psus.cdynamics import compiled_motion
-
             self._cmotion_tried = True
-            mc = self._motion_constants()  # builds _sf_qva too
-            self._cmotion = compiled_motion(mc, self._sf_qva)
+            if self.kinematics.backend == "c":
+                from pm_pin.core.psus import MotionKernel, PsusDynStruct
+
+                self._ensure_scalar()
+                dyn = PsusDynStruct()
+                kern = self.kinematics._kernel
+                assert kern is not None
+                dyn.g = kern.struct
+                dyn.QL[:] = [x for QL in self._sf_QL for col in QL for x in col]
+                dyn.offset[:] = self._sf_offset
+                dyn.kmax = float(self._sf_kmax)
+                dyn.nv = int(self.nv)
+                dyn.js[:], dyn.jp[:], dyn.ju1[:], dyn.ju2[:] = self._sf_idx
+                self._cmotion = MotionKernel(dyn, self._sf_qva)
         return self._cmotion
 
-    def _motion_constants(self) -> MotionConstants:
-        """The plain-float constants of the motion kernel, for its C (see _prepare_scalar)."""
-        from pm_pin.psus.cdynamics import MotionConstants
-
-        self._ensure_scalar()
-        return MotionConstants(
-            nv=int(self.nv),
-            kmax=float(self._sf_kmax),
-            center=self._sf_O,
-            rod_lengths=self._Ls,
-            rail_lengths=self._sf_rail,
-            branches=self._sf_branch,
-            travel_offsets=self._sf_offset,
-            anchors=self._sf_a,
-            rail_starts=self._sf_B,
-            rail_units=self._sf_u,
-            rod_maps=self._sf_QL,
-            idx_slider=self._sf_idx[0],
-            idx_platform=self._sf_idx[1],
-            idx_u1=self._sf_idx[2],
-            idx_u2=self._sf_idx[3],
-        )
-
     @property
-    def motion_backend(self) -> str:
+    def backend(self) -> str:
         """``"c"`` when the inverse dynamics of one motion runs the compiled kernel
-        (:mod:`pm_pin.psus.cdynamics`), else ``"python"``."""
+        (:mod:`pm_pin.core.psus`, the kinematics' backend), else ``"python"``."""
         return "python" if self._motion_kernel() is None else "c"
 
     # The motion kernel: one set of formulas, run on plain floats (one motion, with
@@ -652,11 +653,11 @@ class Dynamics(ChainDynamics):
         sliders) and, if given, rail friction. ``omega = omega_dot = 0`` gives
         the static forces holding the pose.
 
-        One motion (R (3, 3)) takes a fast path: the motion kernel in C
-        (:mod:`pm_pin.psus.cdynamics`, built on the first call, about 0.3 s once per
-        parameter set, then cached on disk) and one ``pin.rnea``, some 7 us; without a
-        C compiler the same kernel in plain Python floats, some 40 us. Both give the
-        same forces (to 1e-12 of the largest) and the same refusals.
+        One motion (R (3, 3)) takes a fast path: the motion kernel of the compiled core
+        (:mod:`pm_pin.core.psus`, on the ``"c"`` backend) and one ``pin.rnea``; on the
+        ``"python"`` backend the same kernel in plain Python floats
+        (``benchmarks/dynamics.py`` times both). Both give the same forces (to 1e-12 of
+        the largest) and the same refusals.
         """
         one = self._inverse_dynamics_one(R, omega, omega_dot, friction)
         if one is not None:
@@ -681,7 +682,8 @@ class Dynamics(ChainDynamics):
         if not (type(R) is np.ndarray and R.shape == (3, 3) and R.dtype is _F64):
             return None
         ck = self._cmotion if self._cmotion_tried else self._motion_kernel()
-        if ck is not None and ck.motion(R, omega, omega_dot) == 0:
+        w3, wd3 = _c_rates(omega), _c_rates(omega_dot)
+        if ck is not None and w3 is not None and wd3 is not None and ck.motion(R, w3, wd3) == 0:
             # the C wrote q, v, a into the rnea buffer; any other code: the Python
             # kernel below decides (and refuses, or raises, in its own words)
             qb, vb, ab = self._sf_qva_rows

@@ -24,10 +24,10 @@ from pm_pin.psus.closed_form import (
     SingularityReport,
 )
 from pm_pin.psus.geometry import Geometry
+from pm_pin.psus.kinematics.backend import Backend
 from pm_pin.psus.params import MechanismParams
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.compiled import CompiledKinematics
     from pm_pin.psus.dynamics import Dynamics, RailFriction
     from pm_pin.psus.model import PsusModel
 
@@ -37,6 +37,10 @@ class Mechanism:
 
     Args:
         params: Geometry, working mode and inertias; default: the paper's Table 1.
+        backend: Which code runs the kinematics and the one-motion inverse dynamics:
+            ``"auto"`` (default: the compiled core where it is built, else numpy),
+            ``"c"`` (the compiled core; refused where it is not built) or ``"python"``
+            (the numpy reference). :attr:`backend` says which runs.
 
     Example::
 
@@ -44,10 +48,16 @@ class Mechanism:
         s = mech.ik(rotation_xyz(0.1, 0.0, 0.0))   # slider travels [m]
     """
 
-    def __init__(self, params: MechanismParams | None = None) -> None:
+    def __init__(self, params: MechanismParams | None = None, backend: Backend = "auto") -> None:
         self.params = MechanismParams() if params is None else params
         self.geometry: Geometry = self.params.geometry
-        self.kinematics = ClosedFormKinematics(self.geometry, self.params.ik_branch)
+        self.kinematics = ClosedFormKinematics(self.geometry, self.params.ik_branch, backend)
+
+    @property
+    def backend(self) -> str:
+        """``"c"`` where the compiled core runs the kinematics (batch IK, FK, ``fk_all``'s
+        polish) and the one-motion inverse dynamics, ``"python"`` where numpy does."""
+        return self.kinematics.backend
 
     def __repr__(self) -> str:
         p = self.params
@@ -179,33 +189,18 @@ class Mechanism:
         """
         return self.kinematics.fk_trajectory(s, guess, max_step_rad, max_condition)
 
-    @cached_property
-    def _compiled(self) -> CompiledKinematics | None:
-        from pm_pin.psus.compiled import compiled_kinematics
-
-        return compiled_kinematics(self.params)
-
     def servo_fk(self, s: ArrayLike, guess: ArrayLike) -> FloatArray:
         """Forward kinematics for a servo loop: one pose, warm from the previous one.
 
-        Runs the LinuxCNC component's C (:mod:`pm_pin.psus.compiled`, built on
-        first use, a few microseconds a call) and falls back to :meth:`fk`
-        (about 13 us) where no C compiler is found. Either way the pose is in
-        the working mode or an error says why; the two agree to 1e-12 rad.
+        :meth:`fk` with its defaults: on the ``"c"`` backend one call of the compiled
+        kernel (Newton from the guess and the certificate that its pose is the
+        continuation's end; a few microseconds), with the same contract and refusals.
 
         Args:
             s: Slider travels [m], (3,).
             guess: The previous orientation, (3, 3).
         """
-        ck = self._compiled
-        if ck is None:
-            return self.fk(s, guess)
-        return ck.fk(s, guess)
-
-    @property
-    def servo_backend(self) -> str:
-        """``"c"`` when :meth:`servo_fk` runs the compiled kinematics, else ``"python"``."""
-        return "python" if self._compiled is None else "c"
+        return self.kinematics.fk(s, guess)
 
     # ------------------------------------------------------------- pinocchio
     @cached_property
