@@ -5,7 +5,8 @@ the ratios. Prints:
 
 - inverse dynamics of one motion (R, omega, omega_dot), against one ``pin.rnea``
   on the same model (the floor: the recursive pass every method needs), saying
-  which kernel ran ("c": :mod:`pm_pin.psus.cdynamics`; "python" without a compiler);
+  which kernel ran ("c": the compiled core's, :mod:`pm_pin.core.psus`; "python": the
+  plain-float kernel, also timed on its own as the fallback's figure);
 - inverse dynamics of a 1000-sample trajectory per sample, against a loop of
   ``pin.rnea`` over the same samples;
 - one step of the forward simulation, against one ``pin.constraintDynamics``;
@@ -39,9 +40,12 @@ def main() -> None:
         dyn.inverse_dynamics(R, w, wd)
     t_one = _bench.median_time(lambda: dyn.inverse_dynamics(R, w, wd), 3000)
     t_rnea = _bench.median_time(lambda: pin.rnea(model, data, q, v, a), 3000)
+    dpy = pm_pin.Mechanism(backend="python").dynamics()
+    t_py = _bench.median_time(lambda: dpy.inverse_dynamics(R, w, wd), 1000)
     print(
-        f"inverse dynamics, one motion ({dyn.motion_backend}): {t_one * 1e6:6.1f} us | floor: "
-        f"pin.rnea {t_rnea * 1e6:5.2f} us (ratio {t_one / t_rnea:5.1f}x; target <= 40 us)"
+        f"inverse dynamics, one motion ({dyn.backend}): {t_one * 1e6:6.1f} us | floor: "
+        f"pin.rnea {t_rnea * 1e6:5.2f} us (ratio {t_one / t_rnea:5.1f}x; target <= 7 us); "
+        f"python backend {t_py * 1e6:6.1f} us"
     )
 
     traj = paper_motion("xyz", samples=1000, profile="smooth")

@@ -47,14 +47,14 @@ def main() -> int:
     t0 = time.perf_counter()
     tr = ref.track(mech, G, s, steps=args.steps)
     t_ref = time.perf_counter() - t0
-    newton = kin._fk_scalar
+    newton = kin._newton  # counted: the solves outside the compiled fast path
     calls = [0]
 
     def counted(*a: object, **k: object) -> object:
         calls[0] += 1
         return newton(*a, **k)  # type: ignore[arg-type]
 
-    kin._fk_scalar = counted  # type: ignore[method-assign]
+    kin._newton = counted  # type: ignore[method-assign]
     wrong = unclear_returned = refused = refused_clear = fast = 0
     times = []
     for k in range(args.n):
@@ -68,7 +68,7 @@ def main() -> int:
             refused_clear += bool(tr.clear[k])
             continue
         times.append(time.perf_counter() - t1)
-        fast += calls[0] == 1
+        fast += calls[0] <= 1  # the kernel's one call (0 solves here), or one solve
         if not tr.clear[k]:
             unclear_returned += 1
         elif float(angle_between(Rk, tr.R[k])) > 1e-8:
@@ -99,8 +99,8 @@ def main() -> int:
             t1 = time.perf_counter_ns()
             prev = kin.fk(sk, guess=prev)
             lat.append(time.perf_counter_ns() - t1)
-            servo_fast += calls[0] == 1
-    kin._fk_scalar = newton  # type: ignore[method-assign]
+            servo_fast += calls[0] <= 1
+    kin._newton = newton  # type: ignore[method-assign]
     print(
         f"warm single FK (1 kHz loop): median {statistics.median(lat) / 1e3:.2f} us, "
         f"{100 * servo_fast / len(lat):.1f} % on the certified fast path"

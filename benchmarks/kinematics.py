@@ -5,8 +5,9 @@ shared, so read the ratios. Prints:
 
 - batch IK at 10^5, 10^6 and 4x10^6 poses [M poses/s] and its peak extra memory
   [B/pose], against the time to copy the input once (the memory floor);
-- warm single-pose FK in a 1 kHz servo loop, the Python path and the compiled
-  one (``Mechanism.servo_fk``), against the bare C Newton called through ctypes;
+- warm single-pose FK in a 1 kHz servo loop, the numpy backend and the compiled
+  one (``Mechanism.servo_fk``: Newton and its certificate in one C call), against that
+  C call alone through ctypes;
 - batch FK from a nearby guess;
 - ``fk_all`` (every assembly mode with det K sign, branches and home flag),
   against its own polynomial solve (the 16-point FFT and the companion roots).
@@ -50,7 +51,7 @@ def batch_ik(mech: pm_pin.Mechanism, rng: np.random.Generator, sizes: list[int])
         print(
             f"batch IK {n:>9,} poses: {n / t_ik / 1e6:6.1f} M poses/s, {extra:5.1f} B/pose "
             f"extra | floor: copying the input {n / t_copy / 1e6:6.1f} M poses/s "
-            f"(ratio {t_ik / t_copy:4.1f}x; targets >= 30 M/s, <= 32 B/pose)"
+            f"(ratio {t_ik / t_copy:4.1f}x; targets >= 45 M/s, <= 32 B/pose)"
         )
 
 
@@ -69,27 +70,32 @@ def warm_fk(mech: pm_pin.Mechanism) -> None:
                 lat.append(time.perf_counter_ns() - t0)
         return lat
 
-    py = loop(lambda sk, prev: k.fk(sk, guess=prev))
-    line = f"warm single FK (1 kHz loop): Python median {statistics.median(py) / 1e3:5.2f} us"
-    if mech.servo_backend == "c":
+    py_mech = pm_pin.Mechanism(mech.params, backend="python")
+    py = loop(lambda sk, prev: py_mech.fk(sk, guess=prev))
+    line = f"warm single FK (1 kHz loop): numpy backend {statistics.median(py) / 1e3:5.2f} us"
+    if mech.backend == "c":
         comp = loop(mech.servo_fk)
-        # the floor: the compiled Newton alone, inputs already in its call buffers
-        lib = mech._compiled
+        # the floor: the kernel's certified Newton alone through ctypes, inputs already in
+        # its call buffers
+        kern = k._kernel
+        args = kern._fk_args(1e-15, 30, 100.0, True)
         bare = []
         for _ in range(5):
+            prev = traj.R[0]
             for sk, Rk in zip(s, traj.R, strict=True):
-                lib._s[:] = 1e3 * sk
-                lib._R[:] = Rk
+                kern._s[:] = sk
+                kern._G33[...] = prev
                 t0 = time.perf_counter_ns()
-                lib._fk(*lib._args)
+                kern._fk(*args)
                 bare.append(time.perf_counter_ns() - t0)
+                prev = Rk
         line += (
-            f", compiled {statistics.median(comp) / 1e3:5.2f} us | floor: the C Newton "
-            f"through ctypes {statistics.median(bare) / 1e3:5.2f} us "
-            "(targets: Python <= 15, compiled <= 5)"
+            f", servo_fk (compiled) {statistics.median(comp) / 1e3:5.2f} us | floor: the "
+            f"kernel's call through ctypes {statistics.median(bare) / 1e3:5.2f} us "
+            "(target: compiled <= 3)"
         )
     else:
-        line += " (no C compiler: the compiled path is off)"
+        line += " (no compiled core: the compiled path is off)"
     print(line)
 
 

@@ -1,40 +1,47 @@
-"""The compiled one-motion kernel of the inverse dynamics (pm_pin.psus.cdynamics) against
-the Python kernel it replaces: the same q, v, a, E^-1, sdot, W_k and U-joint factors to
-1e-12, the same forces, the same refusals (where the C hands the motion back), and a
-clean fallback where no C compiler is found."""
+"""The compiled one-motion kernel of the inverse dynamics (pm_pin.core.psus, C in
+pm_pin/core/pmc_psus.c) against finite differences of its own q (the rates) and against
+the numpy batch kernel: the same q, v, a to 1e-12, the same forces, the same refusals
+(where the C hands the motion back), and the "python" backend giving the same."""
 
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 import pytest
 
 import pm_pin
-from pm_pin.psus import cdynamics
-from pm_pin.psus.cdynamics import MOTION_CODES, compiled_motion
+from pm_pin.core import psus as cpsus
 from pm_pin.psus.dynamics import _FLOATS, Dynamics, RailFriction
 from pm_pin.rotations import tilt_torsion
+from pm_pin.trajectory import paper_motion
+
+#: pmc_psus.h's PMC_PSUS_MOTION_* codes
+MOTION_CODES = {"LEG": 3, "KAPPA": 5, "NOT_ROTATION": 1, "NOT_FINITE": 2}
 
 
 @pytest.fixture(scope="module")
-def dyn(tmp_path_factory: pytest.TempPathFactory) -> Dynamics:
-    os.environ["PM_PIN_CACHE_DIR"] = str(tmp_path_factory.mktemp("cache"))
-    d = pm_pin.Mechanism().dynamics()
-    if d.motion_backend != "c":
-        pytest.skip("no C compiler")
+def dyn() -> Dynamics:
+    if not cpsus.available():
+        pytest.skip(f"no compiled core: {cpsus.reason()}")
+    d = pm_pin.Mechanism(backend="c").dynamics()
+    assert d.backend == "c"
+    return d
+
+
+@pytest.fixture(scope="module")
+def ref() -> Dynamics:
+    d = pm_pin.Mechanism(backend="python").dynamics()
+    assert d.backend == "python"
     return d
 
 
 def _python_forces(d: Dynamics, R, w, wd, fr=None):  # type: ignore[no-untyped-def]
-    """The one-motion forces by the Python kernel (the compiled one set aside)."""
-    ck = d._cmotion
-    d._cmotion = None
+    """The one-motion forces by the "python" backend (None where it would refuse)."""
     try:
-        return d._inverse_dynamics_one(R, w, wd, fr)
-    finally:
-        d._cmotion = ck
+        return d.inverse_dynamics(R, w, wd, fr)
+    except pm_pin.errors.PmPinError:
+        return None
 
 
 def _motions(n: int, seed: int):  # type: ignore[no-untyped-def]
@@ -44,51 +51,72 @@ def _motions(n: int, seed: int):  # type: ignore[no-untyped-def]
         yield R, rng.normal(size=3), 5.0 * rng.normal(size=3)
 
 
-def test_the_c_kernel_gives_the_python_kernels_state(dyn: Dynamics) -> None:
-    """q, v, a (all nv coordinates), E^-1, sdot, W_k and the U-joint factors of 300 random
-    motions: each group to 1e-12 of its largest entry (the C is the Python's expressions
-    in the same order, so in practice to the bit), and the C hands back exactly the
-    motions the Python kernel refuses."""
-    ck = dyn._cmotion
+def test_the_c_kernels_state_is_the_batch_kernels(dyn: Dynamics, ref: Dynamics) -> None:
+    """q, v, a (all nv coordinates) and sdot of 300 random motions, by the C kernel and by
+    the numpy batch kernel (motion_state, the reference): to 1e-12 of each group's
+    largest entry; the C hands back exactly the motions the batch refuses."""
+    ck = dyn._motion_kernel()
     assert ck is not None
+    nv = dyn.nv
     n = 0
     for R, w, wd in _motions(300, 5):
-        want = dyn._state_one(R.tolist(), w.tolist(), wd.tolist())
         code = ck.motion(R, w, wd)
-        if want is None:
+        try:
+            st = ref.motion_state(R, w, wd)
+        except pm_pin.errors.PmPinError:
             assert code != 0
             continue
         assert code == 0
-        got = ck.state()
-        names = ("q", "v", "a", "Einv", "sdot", "W", "ufac")
-        for name, g, p in zip(names, got, want, strict=True):
-            g, p = np.asarray(g, dtype=float), np.asarray(p, dtype=float)
-            assert g.shape == p.shape, name
-            scale = np.max(np.abs(p))
-            assert scale > 0.0, name
-            assert np.max(np.abs(g - p)) <= 1e-12 * scale, name
+        qva, out = ck.state()
+        for name, got, want in (
+            ("q", qva[:nv], st.q[0]),
+            ("v", qva[nv : 2 * nv], st.v[0]),
+            ("a", qva[2 * nv :], st.a[0]),
+            ("sdot", out[7:10], st.sdot[0]),
+        ):
+            assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want)), name
         n += 1
     assert n >= 200
 
 
-def test_the_c_kernels_forces_are_the_pythons(dyn: Dynamics) -> None:
+def test_the_c_kernels_rates_are_its_coordinates_derivatives(dyn: Dynamics) -> None:
+    """An oracle independent of the kernel's formulas: along a smooth motion, v is the
+    central difference of q and a that of v (to the differences' own error)."""
+    ck = dyn._motion_kernel()
+    assert ck is not None
+    traj = paper_motion("xyz", samples=4001, profile="smooth")
+    dt = float(traj.t[1] - traj.t[0])
+    nv = dyn.nv
+    q, v, a = [], [], []
+    for k in range(1800, 1803):
+        assert ck.motion(traj.R[k], traj.omega[k], traj.omega_dot[k]) == 0
+        qva = ck.state()[0]
+        q.append(qva[:nv])
+        v.append(qva[nv : 2 * nv])
+        a.append(qva[2 * nv :])
+    dq = (q[2] - q[0]) / (2 * dt)
+    dv = (v[2] - v[0]) / (2 * dt)
+    assert np.max(np.abs(dq - v[1])) <= 1e-5 * np.max(np.abs(v[1]))
+    assert np.max(np.abs(dv - a[1])) <= 1e-4 * np.max(np.abs(a[1]))
+
+
+def test_the_c_kernels_forces_are_the_pythons(dyn: Dynamics, ref: Dynamics) -> None:
     """Forces of 300 random motions with and without rail friction, by the C kernel and
     by the Python one: to 1e-12 of the largest force."""
     fr = RailFriction(viscous=3.0, coulomb=1.5)
     n = 0
     for R, w, wd in _motions(300, 9):
         for friction in (None, fr):
-            want = _python_forces(dyn, R, w, wd, friction)
+            want = _python_forces(ref, R, w, wd, friction)
             if want is None:
                 continue
-            assert dyn._cmotion is not None and dyn._cmotion.motion(R, w, wd) == 0
             got = dyn.inverse_dynamics(R, w, wd, friction)
             assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
             n += 1
     assert n >= 400
     # at rest: the static forces, omega and omega_dot given as the scalar 0
     R = tilt_torsion(0.3, 0.2, 0.1)
-    want = _python_forces(dyn, R, 0, 0.0)
+    want = _python_forces(ref, R, 0, 0.0)
     got = dyn.inverse_dynamics(R)
     assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
 
@@ -113,12 +141,14 @@ def _type2_singularity(dyn: Dynamics) -> float:
     return lo
 
 
-def test_refused_motions_go_back_to_python_and_raise_its_errors(dyn: Dynamics) -> None:
+def test_refused_motions_go_back_to_python_and_raise_its_errors(
+    dyn: Dynamics, ref: Dynamics
+) -> None:
     """Off a rail, at and near the type II singularity, not a rotation, a NaN rate, a
     list for omega: the C returns its code and the error is the Python path's, word for
     word. Near the singularity the exact cond(K) decides where the cheap bound cannot,
     both ways."""
-    ck = dyn._cmotion
+    ck = dyn._motion_kernel()
     assert ck is not None
     w, wd = np.array([0.3, -0.2, 0.5]), np.array([1.0, 2.0, -1.0])
     lo = _type2_singularity(dyn)
@@ -128,17 +158,13 @@ def test_refused_motions_go_back_to_python_and_raise_its_errors(dyn: Dynamics) -
         (2.0 * np.eye(3), w, wd, "NOT_ROTATION"),
         (np.eye(3), np.array([np.nan, 0.0, 0.0]), wd, "NOT_FINITE"),
         (np.eye(3), w, np.array([0.0, np.inf, 0.0]), "NOT_FINITE"),
-        (np.eye(3), [0.1, 0.2], wd, "INPUT_TYPE"),
-        (np.eye(3), 0.5, wd, "INPUT_TYPE"),
+        (np.eye(3), [0.1, 0.2], wd, ""),  # not a float (3,) array: the batch path
+        (np.eye(3), 0.5, wd, ""),
     ]
     for R, wi, wdi, name in cases:
-        assert ck.motion(R, wi, wdi) == MOTION_CODES[name], name
-        got = _refusal(dyn, R, wi, wdi)
-        dyn._cmotion = None
-        try:
-            assert _refusal(dyn, R, wi, wdi) == got, name
-        finally:
-            dyn._cmotion = ck
+        if name:
+            assert ck.motion(R, wi, wdi) == MOTION_CODES[name], name
+        assert _refusal(dyn, R, wi, wdi) == _refusal(ref, R, wi, wdi), name
     # a hair from the singularity: the bound |K|_F^3 / |det K| fails, cond(K) decides
     kmax = dyn._sf_kmax
     accepted = refused = 0
@@ -156,14 +182,9 @@ def test_refused_motions_go_back_to_python_and_raise_its_errors(dyn: Dynamics) -
     assert accepted > 0 and refused > 0
 
 
-def test_without_a_compiler_the_python_kernel_gives_the_same_forces(
-    dyn: Dynamics, monkeypatch: pytest.MonkeyPatch
+def test_the_python_backend_runs_the_scalar_kernel_with_the_same_forces(
+    dyn: Dynamics, ref: Dynamics
 ) -> None:
-    # the build fails: None
-    assert compiled_motion(dyn._motion_constants(), dyn._sf_qva, "/nonexistent/cc") is None
-    monkeypatch.setattr(cdynamics, "find_compiler", lambda compiler=None: None)
-    plain = pm_pin.Mechanism().dynamics()
-    assert plain.motion_backend == "python"
     fr = RailFriction(viscous=3.0, coulomb=1.5)
     n = 0
     for R, w, wd in _motions(40, 13):
@@ -171,8 +192,8 @@ def test_without_a_compiler_the_python_kernel_gives_the_same_forces(
             want = dyn.inverse_dynamics(R, w, wd, fr)
         except pm_pin.errors.PmPinError:
             continue
-        assert plain._inverse_dynamics_one(R, w, wd, fr) is not None  # the scalar path ran
-        got = plain.inverse_dynamics(R, w, wd, fr)
+        assert ref._inverse_dynamics_one(R, w, wd, fr) is not None  # the scalar path ran
+        got = ref.inverse_dynamics(R, w, wd, fr)
         assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
         n += 1
     assert n > 30

@@ -34,7 +34,6 @@ from pm_pin.rotations import (
     rotation_z,
     tilt_torsion,
 )
-from pm_pin.trajectory import paper_motion
 
 # Poses in the reachable workspace of the paper's geometry, away from the
 # type II singularity (which crosses the workspace).
@@ -704,7 +703,7 @@ def test_batch_ik_meets_the_rods_definition_solved_by_bisection(
     A = g.platform_points(R[ok])  # (n, 3 legs, 3)
     for i in range(3):
 
-        def f(x: np.ndarray) -> np.ndarray:
+        def f(x: np.ndarray, i: int = i) -> np.ndarray:
             C = g.B[i] + x[:, None] * g.rail_unit[i]
             return np.linalg.norm(C - A[:, i], axis=1) - g.rod_lengths[i]
 

@@ -139,9 +139,9 @@ def test_comp_carries_the_geometry_at_full_precision(mech: Any) -> None:
     for sym in ("kinematicsForward", "kinematicsInverse", "kinematicsType"):
         assert f"EXPORT_SYMBOL({sym});" in text
     assert "KINEMATICS_BOTH" in text and "KINS_NOT_SWITCHABLE" in text
-    L = float(re.search(r"pmk_L = ([^;]+);", text).group(1))  # type: ignore[union-attr]
-    assert L == g.rod_length * 1e3
-    rail = re.search(r"pmk_rail\[3\] = \{([^}]+)\}", text).group(1)  # type: ignore[union-attr]
+    L = re.search(r"\.L = \{([^}]+)\}", text).group(1)  # type: ignore[union-attr]
+    assert [float(v) for v in L.split(",")] == (g.rod_lengths * 1e3).tolist()
+    rail = re.search(r"\.rail = \{([^}]+)\}", text).group(1)  # type: ignore[union-attr]
     assert [float(v) for v in rail.split(",")] == (g.rail_length * 1e3).tolist()
 
 
@@ -312,8 +312,8 @@ _HARNESS_MAIN = r"""
 /* Commands on stdin, one per line; answers on stdout, one per line:
  *   ik A B C               -> code leg s0 s1 s2
  *   fk s0 s1 s2 A B C      -> code iterations A B C      (pmk_fk_deg)
- *   fn s0 s1 s2 A B C      -> code iterations            (pmk_fk_matrix, no retry)
- *   fm s0 s1 s2 A B C      -> code iterations R00 .. R22 (pmk_fk_matrix, the matrix)
+ *   fn s0 s1 s2 A B C      -> code iterations            (no retry)
+ *   fm s0 s1 s2 A B C      -> code iterations R00 .. R22 (no retry, the matrix)
  */
 int main(void)
 {
@@ -326,7 +326,7 @@ int main(void)
             code = pmk_ik_deg(abc, s, &leg);
             printf("%d %d %.17g %.17g %.17g\n", code, leg, s[0], s[1], s[2]);
         } else {
-            double s[3], abc[3], R[3][3];
+            double s[3], abc[3], R[9];
             int it = -1, code;
             if (scanf("%lf %lf %lf", &s[0], &s[1], &s[2]) != 3) return 2;
             if (scanf("%lf %lf %lf", &abc[0], &abc[1], &abc[2]) != 3) return 2;
@@ -334,12 +334,12 @@ int main(void)
                 code = pmk_fk_deg(s, abc, &it);
                 printf("%d %d %.17g %.17g %.17g\n", code, it, abc[0], abc[1], abc[2]);
             } else {
-                pmk_rotation_xyz(abc[0] * PMK_DEG, abc[1] * PMK_DEG, abc[2] * PMK_DEG, R);
-                code = pmk_fk_matrix(s, R, &it);
+                const double deg = 3.14159265358979323846 / 180.0;
+                pmc_psus_rotation_xyz(abc[0] * deg, abc[1] * deg, abc[2] * deg, R);
+                code = pmc_psus_fk_working_mode(&pmk_geometry, s, R, &it);
                 if (op[1] == 'm')
                     printf("%d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n",
-                           code, it, R[0][0], R[0][1], R[0][2], R[1][0], R[1][1], R[1][2],
-                           R[2][0], R[2][1], R[2][2]);
+                           code, it, R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8]);
                 else
                     printf("%d %d\n", code, it);
             }
@@ -388,7 +388,7 @@ class Harness:
     def fk_matrix(
         self, s_mm: np.ndarray, guess_deg: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """pmk_fk_matrix (no retry): codes, iterations and the matrices, (N, 3, 3)."""
+        """Newton in the working mode without the retry: codes, iterations, matrices (N, 3, 3)."""
         lines = [
             "fm " + " ".join(repr(float(v)) for v in (*s, *g))
             for s, g in zip(np.asarray(s_mm), np.asarray(guess_deg), strict=True)
@@ -580,12 +580,13 @@ def test_c_newton_is_the_python_newton(
     harness: Harness, tmp_path: Path, rng: np.random.Generator, geometry: str
 ) -> None:
     # Random travels on the rails and guesses up to 140 deg away, where the first steps
-    # are longer than 1 rad and are cut to 1 rad: the C iteration is pm_pin's plain-float
-    # Newton step for step, and a pose it reaches outside the working mode (an IK branch
-    # or the sign of det K other than at home) is refused.
+    # are longer than 1 rad and are cut to 1 rad: the C iteration is pm_pin's numpy
+    # Newton (the "python" backend's reference) step for step, and a pose it reaches
+    # outside the working mode (an IK branch or the sign of det K other than at home) is
+    # refused.
     params = lcnc.MechanismParams() if geometry == "paper" else BOTH_ROOTS
     h = harness if geometry == "paper" else _build_harness(tmp_path, params)
-    mech = pm_pin.Mechanism(params)
+    mech = pm_pin.Mechanism(params, backend="python")
     kin = mech.kinematics
     n = 300
     home = mech.ik(np.eye(3))
@@ -603,7 +604,7 @@ def test_c_newton_is_the_python_newton(
     code, iters, Rc = h.fk_matrix(s * 1e3, guess_deg)
     seen = {"working": 0, "other_branch": 0, "other_det": 0, "failed": 0}
     for k in range(n):
-        py = kin._fk_scalar(s[k].tolist(), _deg_pose(guess_deg[k]).tolist(), 1e-13, FK_MAX_ITER)
+        py = kin._newton(s[k].tolist(), _deg_pose(guess_deg[k]).tolist(), 1e-13, FK_MAX_ITER)
         if py.R is None:
             assert code[k] in (CODES["FK_NO_CONVERGENCE"], CODES["FK_SINGULAR"]), k
             seen["failed"] += 1

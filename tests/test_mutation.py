@@ -44,9 +44,7 @@ MODULES = {
     "psus/params": 8,
     "psus/mobility": 5,
     "trajectory": 8,
-    "psus/ckernel": 12,
-    "psus/cbatch": 4,
-    "psus/cdynamics": 4,
+    "core/psus": 25,
     "export/linuxcnc": 8,
     "cli": 8,
 }
@@ -64,10 +62,9 @@ def test_the_list_covers_every_module() -> None:
         counts[m.module] = counts.get(m.module, 0) + 1
     for name, least in MODULES.items():
         assert counts[name] >= least, f"{name}: {counts[name]} mutants, want {least}"
-    # the C kinematics (LinuxCNC component, servo-loop fast path) is mutated in its template
-    from pm_pin.psus.ckernel import _C_KERNEL
-
-    assert sum(m.find in _C_KERNEL for m in LIST.mutants) >= 10
+    # the C kernel (LinuxCNC component, servo loop, batch IK, dynamics) is mutated in its
+    # source, which the binding rebuilds where it differs from the build
+    assert sum(m.file == "core/pmc_psus.c" for m in LIST.mutants) >= 20
 
 
 def test_equivalent_mutants_say_why() -> None:

@@ -50,7 +50,7 @@ from pm_pin.psus.kinematics.backend import Backend, kernel_for, resolve_backend
 from pm_pin.psus.kinematics.continuation import ContinuationMixin
 from pm_pin.psus.kinematics.fk import FKMixin
 from pm_pin.psus.kinematics.fk_all import FKAllMixin
-from pm_pin.psus.kinematics.ik import IK_CHUNK, IKMixin
+from pm_pin.psus.kinematics.ik import IK_CHUNK, IKMixin, home_det_sign
 from pm_pin.psus.kinematics.newton import NewtonMixin
 from pm_pin.psus.kinematics.results import (
     DEFAULT_FK_MAX_CONDITION,
@@ -140,10 +140,8 @@ class ClosedFormKinematics(
         #: |a_i| [m], a hair up, and c_i = O1 - B_i [m] as plain floats (continuation FK)
         self._a_normf = tuple(math.sqrt(x) * (1.0 + 1e-12) for x in self._a2f)
         self._cf = c.tolist()
-        s_home = self._ik_batch(np.eye(3), self.branch, True, True, compiled=False)[0]
-        det_home = np.linalg.det(self._legs(np.eye(3), s_home)[1])
         #: Sign of det K at the home pose in the working mode (0 if not assemblable).
-        self.home_det_sign = int(np.sign(det_home)) if np.isfinite(det_home) else 0
+        self.home_det_sign = home_det_sign(g, self.branch)
         #: ``"c"`` (the compiled kernel) or ``"python"`` (numpy): see :attr:`backend`.
         self._backend = resolve_backend(backend)
         self._kernel = kernel_for(g, branch, self.home_det_sign) if self._backend == "c" else None

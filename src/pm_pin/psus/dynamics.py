@@ -340,7 +340,7 @@ class Dynamics(ChainDynamics):
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = R9
         w0, w1, w2 = w
         wd0, wd1, wd2 = wd
-        # looked up once: a lookup on xp per call was ~1.5 % of one scalar motion
+        # looked up once, not per use
         asin, atan2, cos, sin, clip1 = xp.asin, xp.atan2, xp.cos, xp.sin, xp.clip1
         (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = (
             legs[0][7:10],
@@ -515,8 +515,9 @@ class Dynamics(ChainDynamics):
         """q, v, a (nv,), E^-1, sdot, W_k and the U-joint factors of ONE motion (V in
         factored form: see :meth:`_motion_stage`), in plain floats.
 
-        The motion kernel on floats (about 20 us instead of 700 us of numpy calls
-        on (1, 3) arrays). Returns None where the batch code must decide instead
+        The motion kernel on floats (the "python" backend's one-motion path; the batch
+        kernel on (1, 3) arrays would pay numpy's per-call cost many times over:
+        benchmarks/dynamics.py times both). Returns None where the batch code must decide instead
         (it raises with the full message): a pose off a rail or unreachable, near
         a singularity (kappa above the kinematics' default threshold, as
         :meth:`ClosedFormKinematics.jacobian` checks) or at the angles' gimbal lock.
@@ -546,9 +547,7 @@ class Dynamics(ChainDynamics):
 
     def _rest_configuration(self, R: ArrayLike) -> FloatArray:
         """q (nq,) of the mechanism at orientation R: by the scalar kernel where it
-        answers (some 30 us, against 1 ms for one sample of the batch: half a
-        microsecond a step of a 2000-step simulation), else by :meth:`motion_state`
-        (which refuses with the full message)."""
+        answers, else by :meth:`motion_state` (which refuses with the full message)."""
         if type(R) is np.ndarray and R.shape == (3, 3) and R.dtype is _F64:
             Rl = R.tolist()
             if validate.rows_are_rotation(Rl):

@@ -103,12 +103,12 @@ def constants_header(
     lengths per leg, the slider zero offsets z_i between travels and joints). Numbers
     are printed with ``%.17g``.
     """
-    from pm_pin.psus.closed_form import ClosedFormKinematics
+    from pm_pin.psus.kinematics.ik import home_det_sign
     from pm_pin.psus.params import MechanismParams
 
     p = MechanismParams() if params is None else params
     g = p.geometry
-    sign = ClosedFormKinematics(g, p.ik_branch, backend="python").home_det_sign
+    sign = home_det_sign(g, p.ik_branch)
     if sign == 0:
         raise InvalidParameters("geometry", "the home pose does not assemble")
     mm = 1e3

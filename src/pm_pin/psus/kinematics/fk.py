@@ -241,6 +241,8 @@ class FKMixin:
         configuration (Newton's pose where a bound proves it the same); raises where it
         stops or where the pose is refused."""
         out = self._newton(sl, Gl, tol, max_iter)
+        if out.R is None:
+            self.check_travels(np.array(sl))  # NaN or off a rail: refused here, in words
         if keep_mode:
             out = self._track(sl, self._own_config(sl, Gl), tol, max_iter, max_condition, out)
         elif out.R is None or (

@@ -162,7 +162,7 @@ class FKAllMixin:
             sl = v.tolist()
         else:
             v = s
-        # Plain floats from here: the roots cost ~30 us, everything else is 3-vectors.
+        # Plain floats from here: everything but the roots is 3-vectors.
         (B0, B1, B2), (u0, u1, u2) = self._Bf, self._uf
         Ox, Oy, Oz = self._Of
         circles = []

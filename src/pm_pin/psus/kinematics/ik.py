@@ -68,6 +68,24 @@ def _rows_are_rotations(XT: FloatArray, tol: float) -> bool:
     return True
 
 
+def home_det_sign(geometry: Geometry, branch: tuple[int, int, int] | FloatArray) -> int:
+    """Sign of det K at the home pose (R = I) with the IK ``branch`` (the working mode),
+    0 where that pose does not assemble (a rod short of its rail, a slider off it)."""
+    g = geometry
+    c = g.center - g.B
+    p = g.a + c  # A_i - B_i at R = I
+    t = np.einsum("ij,ij->i", g.rail_unit, p)
+    disc = g.rod_lengths**2 - np.einsum("ij,ij->i", p, p) + t * t
+    if not np.all(disc >= 0.0):
+        return 0
+    s = t + np.asarray(branch, dtype=float) * np.sqrt(disc)
+    if not (np.all(s >= -1e-12) and np.all(s <= g.rail_length + 1e-12)):
+        return 0
+    w = s[:, None] * g.rail_unit - c  # C_i - O1
+    det = float(np.linalg.det(np.cross(w, g.a)))  # rows w_i x r_i
+    return int(np.sign(det)) if math.isfinite(det) else 0
+
+
 class IKMixin:
     """The inverse kinematics of :class:`~pm_pin.psus.closed_form.ClosedFormKinematics`."""
 
