@@ -582,9 +582,19 @@ PMC_PSUS_API void pmc_psus_fk_batch(const pmc_psus *g, ptrdiff_t n, const double
 
 #define PSUS_LANES 16
 
+/* an AVX2 clone of the batch IK where the compiler and the loader can pick one at run
+   time (GCC's ifunc on x86-64 Linux); the same operations, each on one pose's numbers */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) \
+    && !defined(PMC_PSUS_STATIC)
+#define PSUS_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define PSUS_CLONES
+#endif
+
 /* Per leg i: t_i - t0_i = sum_k T[i][k] x_k and w_i = sum_k W[i][k] x_k over the entries
  * x_k of R (row-major), t0_i = u_i . c_i, d0_i = L_i^2 - |a_i|^2 - |c_i|^2, and
  * disc_i = t_i^2 + w_i + d0_i: both affine in R, so a batch is a few sums of products. */
+PSUS_CLONES
 PMC_PSUS_API ptrdiff_t pmc_psus_ik_batch(const pmc_psus *g, const double b[3], ptrdiff_t start,
                                          ptrdiff_t stop, const double *R, int check,
                                          double *s, unsigned char *ok, int *code)
