@@ -21,7 +21,7 @@ import pinocchio as pin
 import pytest
 
 from pm_pin.chain import ChainModel
-from pm_pin.errors import ConvergenceError, DescriptionError, InvalidArgument
+from pm_pin.errors import ConvergenceError, InvalidArgument
 
 L = 0.1  # crank length [m]
 D = 0.15  # half the ground (and coupler) length [m]
@@ -152,3 +152,100 @@ def test_the_assembly_sign_is_the_sign_of_det_gp(pg: ChainModel) -> None:
         G = pg.constraint_jacobian(q)[pg.independent_rows]
         det = np.linalg.det(G[:, pg.idx_passive])
         assert pg.assembly_sign(q) == (1 if det > 0 else -1)
+
+
+def test_a_servo_keeps_the_mode_of_its_own_last_solution(pg: ChainModel) -> None:
+    """The crossed (antiparallelogram) mode: a servo started there stays there, as the
+    model's fk and ik from the same guess do; from home they would be parallel again."""
+    crossed = pg.fk([0.3], guess=closed_form(pg, 0.3) + np.array([0.0, 1.5, -1.5]))
+    jb = pg.model.joints[pg.model.getJointId("crank_b")].idx_q
+    assert abs(crossed[jb] - 0.3) > 0.1  # not the parallelogram's crank_b = theta
+    servo = pg.servo(crossed)
+    q = servo.fk([0.35])
+    assert np.allclose(q, pg.fk([0.35], guess=crossed), atol=1e-10)
+    assert abs(q[jb] - 0.35) > 0.1
+    servo = pg.servo(q)
+    phi = q[jb] + 0.02  # the tips are on the circle of radius L about crank_b's axis
+    target = np.array([2 * D - L * math.sin(phi), L * math.cos(phi), 0.0])
+    q_ik = servo.ik("coupler_tip", target)
+    assert np.allclose(q_ik, pg.ik("coupler_tip", target, guess=q), atol=1e-9)
+    assert abs(pg.actuated(q_ik)[0] - q_ik[jb]) > 0.1  # still crossed
+
+
+# ------------------------------------------------------------------ the model
+def test_check_limits_accepts_a_joint_exactly_at_its_limit_and_names_the_first_off(
+    pg: ChainModel,
+) -> None:
+    from pm_pin.errors import JointLimitViolation
+
+    q = np.zeros(pg.nq)
+    q[[0, 2]] = -4.0, 4.0  # crank_a at its lower limit, crank_b at its upper one
+    pg.check_limits(q)
+    q[1], q[2] = -4.0 - 1e-9, 4.0 + 1e-9  # coupler_joint (q index 1) first, then crank_b
+    with pytest.raises(JointLimitViolation) as info:
+        pg.check_limits(q)
+    assert (info.value.joint, info.value.lower, info.value.upper) == ("coupler_joint", -4.0, 4.0)
+
+
+def test_the_frame_jacobian_in_local_axes_is_the_world_one_turned(pg: ChainModel) -> None:
+    """LOCAL rows = R^T (LOCAL_WORLD_ALIGNED rows), R the frame's rotation; the world rows
+    are the derivative of the frame origin along the closed form (finite differences)."""
+    theta, h = 0.4, 1e-6
+    q = closed_form(pg, theta)
+    fid = pg.model.getFrameId("crank_b_tip")
+    J = pg.frame_jacobian(q, "crank_b_tip")
+    R = pin.updateFramePlacement(pg.model, pg.data, fid).rotation
+    J_local = pg.frame_jacobian(q, "crank_b_tip", pin.ReferenceFrame.LOCAL)
+    assert np.allclose(J_local[:3], R.T @ J[:3], atol=1e-12)
+    assert np.allclose(J_local[3:], R.T @ J[3:], atol=1e-12)
+
+    def origin(t: float) -> np.ndarray:
+        pg.residual(closed_form(pg, t))
+        return np.array(pin.updateFramePlacement(pg.model, pg.data, fid).translation)
+
+    fd = (origin(theta + h) - origin(theta - h)) / (2 * h)
+    assert np.allclose(J[:3, 0], fd, atol=1e-9)
+
+
+def test_a_singular_output_row_is_named(pg: ChainModel) -> None:
+    """The tip moves in its plane: no actuator moves it along z (row 2)."""
+    from pm_pin.chain import ChainSingularity
+
+    with pytest.raises(ChainSingularity) as info:
+        pg.actuation_jacobian(closed_form(pg, 0.4), "crank_b_tip", rows=[2])
+    assert info.value.rows == [2]
+    assert math.isclose(info.value.threshold, 1e9)  # 1 / RANK_RTOL
+    J = pg.actuation_jacobian(closed_form(pg, 0.4), "crank_b_tip", rows=[0])
+    assert np.isclose(J[0, 0], 1.0 / (-L * math.cos(0.4)))  # x = 2 D - L sin(theta)
+
+
+def test_a_continuous_actuated_joint_reads_and_sets_its_angle() -> None:
+    """A continuous joint (cos, sin in q): its angle back from atan2, and a YAML home on it."""
+    theta = 0.7
+    home = f"{{crank_a: {theta!r}, crank_b: {theta!r}, coupler_joint: {-theta!r}}}"
+    yml = YAML + f"pm_pin:\n  home: {home}\n"
+    cm = load(parallelogram(crank="continuous"), yml)
+    assert cm.home_source == "yaml"
+    i = cm.model.joints[cm.model.getJointId("crank_a")].idx_q
+    assert np.allclose(cm.q_home[i : i + 2], [math.cos(theta), math.sin(theta)], atol=1e-15)
+    assert math.isclose(cm.actuated(cm.q_home)[0], theta, abs_tol=1e-15)
+    q = cm.with_actuated(cm.q_home, [-2.0])
+    assert np.allclose(q[i : i + 2], [math.cos(-2.0), math.sin(-2.0)], atol=1e-15)
+    assert math.isclose(cm.actuated(q)[0], -2.0, abs_tol=1e-15)
+    q = cm.fk([1.1])
+    jb = cm.model.joints[cm.model.getJointId("crank_b")].idx_q
+    assert math.isclose(q[jb], 1.1, abs_tol=1e-10)
+
+
+def test_the_closures_are_named_frame_a_then_frame_b(pg: ChainModel) -> None:
+    assert [c.name for c in pg.constraint_models] == ["coupler_tip-crank_b_tip"]
+
+
+def test_the_legacy_jacobian_is_the_closure_jacobian_in_frame_a() -> None:
+    """Block = R_a^T G for a '3d' closure (legacy contacts in LOCAL); frame a turns."""
+    cm = load(yml=YAML.replace("['coupler_tip', 'crank_b_tip']", "['crank_b_tip', 'coupler_tip']"))
+    q = closed_form(cm, 0.6)
+    G = cm.constraint_jacobian(q)
+    R_a = pin.updateFramePlacement(cm.model, cm.data, cm.model.getFrameId("crank_b_tip")).rotation
+    assert not np.allclose(R_a, np.eye(3))
+    assert np.allclose(cm.legacy_constraint_jacobian(q), R_a.T @ G, atol=1e-12)
