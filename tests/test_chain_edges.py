@@ -21,7 +21,7 @@ import pinocchio as pin
 import pytest
 
 from pm_pin.chain import ChainModel
-from pm_pin.errors import ConvergenceError, InvalidArgument
+from pm_pin.errors import ConvergenceError, DescriptionError, InvalidArgument
 
 L = 0.1  # crank length [m]
 D = 0.15  # half the ground (and coupler) length [m]
@@ -249,3 +249,171 @@ def test_the_legacy_jacobian_is_the_closure_jacobian_in_frame_a() -> None:
     R_a = pin.updateFramePlacement(cm.model, cm.data, cm.model.getFrameId("crank_b_tip")).rotation
     assert not np.allclose(R_a, np.eye(3))
     assert np.allclose(cm.legacy_constraint_jacobian(q), R_a.T @ G, atol=1e-12)
+
+
+# ------------------------------------------------------------------ the loader
+def _refused(urdf: str | None = None, yml: str = YAML) -> DescriptionError:
+    with pytest.raises(DescriptionError) as info:
+        load(urdf, yml, meshes=False)
+    return info.value
+
+
+def test_an_inertia_on_the_triangle_boundary_is_a_body_and_a_slightly_negative_one_is_not() -> None:
+    """A thin square plate (side a, mass m): I_xx = I_yy = m a^2 / 12, I_zz = m a^2 / 6,
+    so I_xx + I_yy = I_zz exactly; a principal moment of -1e-7 of the largest is no body's
+    (the check's relative tolerance is 1e-9)."""
+    m, a = 1.2, 0.5
+    plate = _inertial(m, (m * a * a / 12, m * a * a / 12, m * a * a / 6))
+    assert m * a * a / 12 + m * a * a / 12 == m * a * a / 6
+    load(parallelogram(coupler_inertial=plate), meshes=False)
+    err = _refused(parallelogram(coupler_inertial=_inertial(0.2, (1e-4, 1e-4, -1e-11))))
+    assert err.where == "pgram (URDF): link 'coupler' <inertia>"
+
+
+def test_limits_with_lower_equal_to_upper_are_accepted_and_a_swap_names_the_unit() -> None:
+    from pm_pin.chain import check_urdf_tree
+
+    locked = '<limit lower="0.5" upper="0.5" effort="1" velocity="1"/>'
+    check_urdf_tree(parallelogram(limit=locked))
+    slide = """
+  <link name="slide"/>
+  <joint name="slider" type="prismatic">
+    <parent link="coupler"/><child link="slide"/><axis xyz="1 0 0"/>
+    <limit lower="0.2" upper="0.1" effort="1" velocity="1"/>
+  </joint>"""
+    with pytest.raises(DescriptionError) as info:
+        check_urdf_tree(parallelogram(extra_links=slide), "u")
+    assert info.value.where == "u: joint 'slider' <limit>"
+    assert "lower 0.2 m > upper 0.1 m" in info.value.what
+    swapped = '<limit lower="1" upper="-1" effort="1" velocity="1"/>'
+    with pytest.raises(DescriptionError) as info:
+        check_urdf_tree(parallelogram(limit=swapped), "u")
+    assert "lower 1 rad > upper -1 rad" in info.value.what
+
+
+def test_a_mimic_without_multiplier_is_one_to_one_and_a_passive_mimic_is_refused() -> None:
+    """The URDF default: multiplier 1, offset 0."""
+    from pm_pin.chain import check_urdf_tree
+
+    mimic = parallelogram().replace(
+        '<origin xyz="0.3 0 0"/><axis xyz="0 0 1"/>',
+        '<origin xyz="0.3 0 0"/><axis xyz="0 0 1"/><mimic joint="crank_a"/>',
+    )
+    assert mimic != parallelogram()
+    assert check_urdf_tree(mimic).mimic == {"crank_b": ("crank_a", 1.0, 0.0)}
+    err = _refused(mimic)
+    assert err.where == "pgram (URDF): joint 'crank_b' <mimic>"
+
+
+def test_joints_out_of_depth_first_order_are_refused() -> None:
+    """A model built by hand, joint 3 on joint 1 after joint 2 on the root."""
+    from pm_pin.chain import check_depth_first
+
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "one")
+    model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "two")
+    model.addJoint(j1, pin.JointModelRZ(), pin.SE3.Identity(), "three")
+    with pytest.raises(DescriptionError) as info:
+        check_depth_first(model, "hand")
+    assert info.value.where == "hand: joint 'three'"
+
+
+@pytest.mark.parametrize(
+    ("yml", "where", "what"),
+    [
+        (
+            YAML.replace("['3d']", "['3d', '7d']").replace("]]", "], ['coupler', 'crank_b_link']]"),
+            "pgram (closure YAML): type[1]",
+            "'7d' not supported",
+        ),
+        (
+            YAML.replace("['crank_a']", "['crank_a', 'crank_a']"),
+            "pgram (closure YAML): name_mot",
+            "named twice",
+        ),
+        (
+            YAML.replace("'crank_b_tip'", "'coupler_tip'"),
+            "pgram (closure YAML): closed_loop[0]",
+            "on itself",
+        ),
+        (
+            YAML.replace("'crank_b_tip'", "'crank_b_tipp'"),
+            "pgram (closure YAML): closed_loop frame 'crank_b_tipp'",
+            "did you mean 'crank_b_tip'",
+        ),
+        (
+            YAML.replace("'crank_b_tip'", "'coupler'"),
+            "pgram (closure YAML): closed_loop ['coupler_tip', 'coupler']",
+            "same joint",
+        ),
+        (
+            YAML + "pm_pin:\n  home: {crank_a: true}\n",
+            "pgram (closure YAML): pm_pin.home.crank_a",
+            "must be a number",
+        ),
+        (
+            YAML + "joint_name: ['crank_a']\njoint_type: ['SPHERICAL']\n",
+            "pgram (closure YAML): name_mot 'crank_a'",
+            "with 3 DOF",
+        ),
+    ],
+)
+def test_the_closure_yaml_errors_name_the_entry(yml: str, where: str, what: str) -> None:
+    err = _refused(yml=yml)
+    assert (err.where, what in err.what) == (where, True), err
+
+
+def test_a_list_of_names_of_the_wrong_length_is_refused() -> None:
+    from pm_pin.chain import parse_closure_yaml
+
+    spec = parse_closure_yaml(YAML + "pm_pin:\n  legs: ['a']\n  gains: [1, 2]\n", "y")
+    assert spec.extra_names("legs", [], count=1) == ("a",)
+    for count in (0, 2):
+        with pytest.raises(DescriptionError) as info:
+            spec.extra_names("legs", [], count=count)
+        assert info.value.where == "y: pm_pin.legs"
+    with pytest.raises(DescriptionError) as info:
+        spec.extra_numbers("gains", [], 3, "N")
+    assert info.value.where == "y: pm_pin.gains"
+
+
+def test_a_home_that_misses_by_a_few_nanometres_is_refused() -> None:
+    """At crank_a = 1e-8 rad (the rest 0) the tips are 1e-8 |(2 D, L)| ~ 3.2e-9 m apart,
+    above HOME_TOL = 1e-9."""
+    err = _refused(yml=YAML + "pm_pin:\n  home: {crank_a: 1.0e-8}\n")
+    gap = 1e-8 * math.hypot(2 * D, L)
+    assert err.where == "pgram (closure YAML): closed_loop ['coupler_tip', 'crank_b_tip']"
+    assert f"{gap:.3g} m apart (tolerance 1e-09)" in err.what
+    load(yml=YAML + "pm_pin:\n  home: {crank_a: 1.0e-10}\n", meshes=False)  # 3.2e-11 m
+
+
+def test_the_home_error_names_the_closure_most_open() -> None:
+    two = YAML.replace("['3d']", "['3d', '3d']").replace("]]", "], ['coupler', 'crank_b_link']]")
+    err = _refused(yml=two + "pm_pin:\n  home: {crank_a: 0.01}\n")
+    assert err.where == "pgram (closure YAML): closed_loop ['coupler', 'crank_b_link']"
+    # the coupler's joint at L (-sin 0.01, cos 0.01), crank_b's at (2 D, 0)
+    gap = math.hypot(2 * D + L * math.sin(0.01), L * math.cos(0.01))
+    assert f"{gap:.3g} m apart" in err.what
+
+
+def test_a_weld_open_by_a_turn_reports_it_in_degrees() -> None:
+    """The own four-bar ('6d') with the pin's joint 2 degrees off its home value: the
+    frames' relative rotation is 2 degrees about z."""
+    import yaml
+
+    folder = DATA / "own" / "four_bar"
+    spec = yaml.safe_load((folder / "robot.yaml").read_text(encoding="utf-8"))
+    spec["pm_pin"]["home"]["rocker_pin"] += math.radians(2.0)
+    with pytest.raises(DescriptionError) as info:
+        ChainModel.from_strings(
+            (folder / "robot.urdf").read_text(encoding="utf-8"), yaml.safe_dump(spec), "fb"
+        )
+    assert " m and 2 deg apart" in info.value.what
+
+
+def test_independent_rows_are_relative_to_the_largest_row() -> None:
+    G = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 3.0]])
+    from pm_pin.chain import independent_rows
+
+    for scale in (1.0, 1e-8, 1e8):
+        assert independent_rows(scale * G).tolist() == [0, 2]
