@@ -417,3 +417,135 @@ def test_independent_rows_are_relative_to_the_largest_row() -> None:
 
     for scale in (1.0, 1e-8, 1e8):
         assert independent_rows(scale * G).tolist() == [0, 2]
+
+
+# ------------------------------------------------------------------ joint replacements
+def _flap() -> str:
+    """The parallelogram with a flap hinged on the coupler (D along it), and a box on it."""
+    return parallelogram(
+        extra_links=f"""
+  <link name="flap">{_inertial(0.05)}
+    <visual><origin xyz="0.01 0.02 0"/><geometry><box size="0.01 0.02 0.03"/></geometry></visual>
+  </link>
+  <link name="flap_tip"/>
+  <joint name="flap_hinge" type="revolute">
+    <parent link="coupler"/><child link="flap"/><origin xyz="{D!r} 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/>
+  </joint>
+  <joint name="flap_tip_joint" type="fixed">
+    <parent link="flap"/><child link="flap_tip"/><origin xyz="0 0.03 0"/>
+  </joint>"""
+    )
+
+
+def _frames_at_neutral(model: pin.Model) -> dict[str, np.ndarray]:
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    return {f.name: data.oMf[k].homogeneous for k, f in enumerate(model.frames)}
+
+
+def test_two_locked_joints_in_a_row_keep_every_frame_and_geometry_where_they_were() -> None:
+    """FIXED on the coupler's joint and on the flap's hinge below it (both at 0): every frame
+    and the flap's box stay where the URDF put them at neutral."""
+    from pm_pin.chain import replace_joints
+
+    urdf = _flap()
+    model = pin.buildModelFromXML(urdf)
+    visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
+    new, (new_visual,), rep = replace_joints(
+        model, ["flap_hinge", "coupler_joint"], ["FIXED", "FIXED"], [visual]
+    )
+    assert rep.fixed == ("flap_hinge", "coupler_joint") and new.nv == model.nv - 2
+    before, after = _frames_at_neutral(model), _frames_at_neutral(new)
+    for name in ("coupler", "coupler_tip", "flap", "flap_tip", "crank_b_tip"):
+        assert np.allclose(after[name], before[name], atol=1e-15), name
+    assert np.allclose(after["flap_tip"][:3, 3], [D, L + 0.03, 0.0], atol=1e-15)
+    old_d, new_d = model.createData(), new.createData()
+    old_g, new_g = visual.createData(), new_visual.createData()
+    pin.updateGeometryPlacements(model, old_d, visual, old_g, pin.neutral(model))
+    pin.updateGeometryPlacements(new, new_d, new_visual, new_g, pin.neutral(new))
+    assert np.allclose(new_g.oMg[0].homogeneous, old_g.oMg[0].homogeneous, atol=1e-15)
+    assert np.allclose(new_g.oMg[0].translation, [D + 0.01, L + 0.02, 0.0], atol=1e-15)
+
+
+def test_a_replacement_keeps_the_other_joints_limits_and_armature() -> None:
+    from pm_pin.chain import replace_joints
+
+    model = pin.buildModelFromXML(_flap())
+    model.armature = np.array([0.01, 0.02, 0.03, 0.04])
+    new, _, rep = replace_joints(model, ["flap_hinge"], ["UJOINT_XZ"])
+    assert rep.universal == (("flap_hinge", "flap_hinge_X", "flap_hinge_Z"),)
+    for name in ("crank_a", "coupler_joint", "crank_b"):
+        jo, jn = model.joints[model.getJointId(name)], new.joints[new.getJointId(name)]
+        assert new.lowerPositionLimit[jn.idx_q] == model.lowerPositionLimit[jo.idx_q] == -4.0
+        assert new.upperPositionLimit[jn.idx_q] == model.upperPositionLimit[jo.idx_q] == 4.0
+        assert new.armature[jn.idx_v] == model.armature[jo.idx_v]
+    first, second = new.getJointId("flap_hinge_X"), new.getJointId("flap_hinge_Z")
+    assert new.joints[first].shortname() == "JointModelRX"
+    assert new.joints[second].shortname() == "JointModelRZ"
+    assert new.parents[second] == first
+    assert new.lowerPositionLimit[new.joints[first].idx_q] == -1.5
+
+
+# ------------------------------------------------------------------ dynamics
+def _euler(dyn, q0: np.ndarray, f: np.ndarray, dt: float, steps: int, kp: float, kd: float):
+    """Semi-implicit Euler written here on the model's own forward dynamics."""
+    q, v = q0.copy(), np.zeros(dyn.nv)
+    for _ in range(steps):
+        a = dyn.forward_dynamics(q, v, f, kp, kd)
+        v = v + dt * a
+        q = q + dt * v
+    return q, v
+
+
+def test_the_default_baumgarte_gains_are_critical_at_a_twentieth_of_the_step_rate() -> None:
+    """kp = omega^2, kd = 2 omega with omega = 2 pi / (20 dt): the same run as those gains
+    given, and as Euler written here on forward_dynamics; on the own four-bar (its
+    manifold is curved: Euler drifts off it) they give 1/6 of the drift of no gains."""
+    from pm_pin.chain import ChainDynamics
+
+    folder = DATA / "own" / "four_bar"
+    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    dyn = ChainDynamics(cm)
+    q0, f, dt, steps = cm.q_home, np.array([0.05]), 2.0**-10, 100
+    omega = 2 * math.pi / (20 * dt)
+    run = dyn.simulate(q0, steps * dt, lambda t, q, v: f, dt=dt)
+    given = dyn.simulate(q0, steps * dt, lambda t, q, v: f, dt=dt, kp=omega**2, kd=2 * omega)
+    assert np.array_equal(run.q, given.q)
+    q, v = _euler(dyn, q0, f, dt, steps, omega**2, 2 * omega)
+    assert np.allclose(run.q[-1], q, atol=1e-12) and np.allclose(run.v[-1], v, atol=1e-9)
+    free = dyn.simulate(q0, steps * dt, lambda t, q, v: f, dt=dt, kp=0.0, kd=0.0)
+    q, v = _euler(dyn, q0, f, dt, steps, 0.0, 0.0)
+    assert np.allclose(free.q[-1], q, atol=1e-12) and np.allclose(free.v[-1], v, atol=1e-9)
+    assert 1e-6 < free.max_drift < 1e-5 and run.max_drift < free.max_drift / 5
+
+
+def test_the_armature_adds_to_the_inertia_the_crank_feels_and_is_taken_off_again(
+    pg: ChainModel,
+) -> None:
+    """From rest under a torque tau (gravity does no work in the plane): the crank's first
+    acceleration is tau / (I_eff + armature), I_eff from the kinetic energy 2 T / w^2."""
+    from pm_pin.chain import ChainDynamics
+
+    dyn = ChainDynamics(pg)
+    q0, tau, dt = closed_form(pg, 0.3), 0.02, 2.0**-12
+    V = pg.velocity_map(q0)
+    T = pin.computeKineticEnergy(pg.model, pg.model.createData(), q0, V[:, 0])
+    I_eff = 2 * T
+    assert math.isclose(dyn.effective_inertia(q0)[0], I_eff, rel_tol=1e-12)
+    before = np.array(pg.model.armature)
+    for arm in (0.0, 0.003):
+        res = dyn.simulate(q0, dt, lambda t, q, v: np.array([tau]), dt=dt, armature=[arm])
+        assert math.isclose(res.v[1, 0] / dt, tau / (I_eff + arm), rel_tol=1e-9)
+        assert np.array_equal(pg.model.armature, before)
+
+
+def test_a_simulation_covers_its_duration_in_whole_steps_and_refuses_none(pg: ChainModel) -> None:
+    from pm_pin.chain import ChainDynamics
+
+    dyn, dt, rest = ChainDynamics(pg), 2.0**-10, (lambda t, q, v: np.zeros(1))
+    assert len(dyn.simulate(pg.q_home, 10 * dt, rest, dt=dt).t) == 11
+    res = dyn.simulate(pg.q_home, 10.5 * dt, rest, dt=dt)
+    assert len(res.t) == 12 and res.t[-1] == 11 * dt
+    with pytest.raises(ValueError, match="duration"):
+        dyn.simulate(pg.q_home, 0.0, rest, dt=dt)
