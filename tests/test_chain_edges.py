@@ -549,3 +549,76 @@ def test_a_simulation_covers_its_duration_in_whole_steps_and_refuses_none(pg: Ch
     assert len(res.t) == 12 and res.t[-1] == 11 * dt
     with pytest.raises(ValueError, match="duration"):
         dyn.simulate(pg.q_home, 0.0, rest, dt=dt)
+
+
+# ------------------------------------------------------------------ the meshcat scene
+def test_a_frame_exactly_at_the_tolerance_is_accepted_and_a_bad_one_named(pg: ChainModel) -> None:
+    from pm_pin.chain.scene import ChainScene
+
+    scene = ChainScene(pg)
+    assert scene.check_frames([pg.q_home], tol=0.0) == 0.0  # |c| = 0 <= 0
+    q = closed_form(pg, 0.3)
+    r = float(np.max(np.abs(pg.residual(q))))
+    assert scene.check_frames([q], tol=r) == r
+    off = np.array(q)
+    off[0] += 1e-3
+    with pytest.raises(InvalidArgument, match="row 2 does not close"):
+        scene.check_frames([q, q, off])
+    with pytest.raises(InvalidArgument) as info:
+        scene.animate([q, q], [0.0, 1.0, 2.0])
+    assert info.value.argument == "times"
+
+
+def test_an_animation_starts_at_zero_and_a_once_clip_plays_once(pg: ChainModel) -> None:
+    from pm_pin.chain.scene import AnimationCommand, ChainScene
+
+    scene = ChainScene(pg)
+    Q = [closed_form(pg, t) for t in (0.0, 0.2, 0.4)]
+    anim, _ = scene.animate(Q, [5.0, 5.5, 6.5])
+    assert anim.clips  # a clip per moving geometry object, each keyed at t - t[0]
+    for clip in anim.clips.values():
+        assert clip.tracks["position"].frames == [0.0, 0.5, 1.5]
+    once = AnimationCommand(anim, True, "once").lower()["options"]
+    loop = AnimationCommand(anim, True, "pingpong").lower()["options"]
+    assert (once["repetitions"], loop["repetitions"]) == (1, math.inf)
+
+
+def test_the_camera_offset_is_given_to_meshcat_in_its_y_up_frame(pg: ChainModel) -> None:
+    """meshcat (three.js) is y-up: a world offset (x, y, z) is (x, z, -y) there."""
+    import umsgpack
+    from meshcat.servers.tree import find_node
+
+    from pm_pin.chain.scene import ChainScene
+
+    scene = ChainScene(pg, camera=((0.0, 0.0, 0.0), (1.0, 2.0, 3.0)))
+    node = find_node(scene.viewer.window.tree, ["Cameras", "default", "rotated", "<object>"])
+    props = [umsgpack.unpackb(p) for p in node.properties]
+    assert [p["value"] for p in props if p["property"] == "position"][-1] == [1.0, 3.0, -2.0]
+
+
+def test_the_skeleton_balls_are_two_percent_of_the_chains_size(pg: ChainModel) -> None:
+    """Size: the diagonal of the box around the frame origins at home, here (2 D, L, 0)."""
+    from pm_pin.chain.scene import skeleton_geometry
+
+    geom = skeleton_geometry(pg)
+    ball = geom.geometryObjects[geom.getGeometryId("joint_crank_a")].geometry
+    assert math.isclose(ball.radius, 0.02 * math.hypot(2 * D, L), rel_tol=1e-12)
+
+
+def test_materials_are_red_green_blue_and_opaque_at_alpha_one() -> None:
+    from pm_pin.chain.scene import material
+
+    assert material((1.0, 0.0, 0.0, 1.0)).color == 0xFF0000
+    assert material((0.0, 0.0, 1.0, 1.0)).color == 0x0000FF
+    assert not material((0.2, 0.4, 0.6, 1.0)).transparent
+    half = material((0.2, 0.4, 0.6, 0.5))
+    assert half.transparent and half.opacity == 0.5
+
+
+def test_the_sweep_turns_a_revolute_actuator_by_its_angle(pg: ChainModel) -> None:
+    from pm_pin.chain.scene import actuator_sweep
+
+    t, Q = actuator_sweep(pg, amplitude_rad=0.3, amplitude_m=0.01, samples=9, duration_s=2.0)
+    assert np.allclose(t, np.linspace(0.0, 2.0, 9))
+    swing = np.array([pg.actuated(q)[0] for q in Q])
+    assert np.allclose(swing, 0.3 * np.sin(np.linspace(0.0, 2 * math.pi, 9)), atol=1e-12)
