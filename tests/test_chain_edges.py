@@ -622,3 +622,63 @@ def test_the_sweep_turns_a_revolute_actuator_by_its_angle(pg: ChainModel) -> Non
     assert np.allclose(t, np.linspace(0.0, 2.0, 9))
     swing = np.array([pg.actuated(q)[0] for q in Q])
     assert np.allclose(swing, 0.3 * np.sin(np.linspace(0.0, 2 * math.pi, 9)), atol=1e-12)
+
+
+# ------------------------------------------------------------------ FK without an assembly sign
+def _five_bar() -> ChainModel:
+    folder = DATA / "example_parallel_robots" / "5bar_linkage"
+    return ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+
+
+def _distal_point(cm: ChainModel, q: np.ndarray) -> np.ndarray:
+    cm.residual(q)
+    fid = cm.model.getFrameId("closedloop1_A")
+    return np.array(pin.updateFramePlacement(cm.model, cm.data, fid).translation)
+
+
+def test_tracked_fk_ends_on_the_branch_a_fine_path_follows() -> None:
+    """The five-bar (idle DOF: tracked) driven by (-1.10, 0.07) rad: the answer is the
+    end of the same straight path in 60 samples, each from the last (no elbow flip)."""
+    cm = _five_bar()
+    qa0 = cm.actuated(cm.q_home)
+    target = qa0 + np.array([-1.1049771, 0.06861423])
+    q = cm.fk(target)
+    fine = cm.fk_path(np.linspace(qa0, target, 60))[-1]
+    free = [cm.model.joints[cm.model.getJointId(n)].idx_q for n in ("free1", "free2")]
+    assert np.allclose(q[free], fine[free], atol=1e-8)
+    assert np.allclose(_distal_point(cm, q), _distal_point(cm, fine), atol=1e-10)
+
+
+def test_a_tracked_path_refused_says_where_on_the_straight_line_and_which_sample() -> None:
+    import re
+
+    cm = _five_bar()
+    qa0 = cm.actuated(cm.q_home)
+    far = qa0 + np.array([1.5, -1.5])
+    with pytest.raises(ConvergenceError) as info:
+        cm.fk(far)
+    msg = str(info.value)
+    found = re.search(r"at ([0-9.e-]+) of the way \(actuated \[([^\]]*)\]\)", msg)
+    assert found is not None, msg
+    t = float(found.group(1))
+    at = np.array([float(x) for x in found.group(2).split(",")])
+    assert 0.0 < t < 1.0 and abs(t - 0.5) > 0.01  # (1 - t) would be another point
+    assert np.allclose(at, qa0 + t * (far - qa0), atol=1e-3)  # t has 3 digits
+    with pytest.raises(ConvergenceError, match=r"FK path, sample 2 of 3 \(actuated"):
+        cm.fk_path([qa0, qa0 + 0.01, far])
+
+
+def test_fk_from_a_guess_exactly_at_a_singularity_is_tracked() -> None:
+    """The parallelogram built with both cranks along x: at neutral every link lies on the
+    x axis and det G_p = 0 exactly (no assembly sign); FK from there follows a branch."""
+    flat = (
+        parallelogram()
+        .replace('<origin xyz="0 0.1 0"/><axis', '<origin xyz="0.1 0 0"/><axis')
+        .replace('<origin xyz="0 0.1 0"/>\n', '<origin xyz="0.1 0 0"/>\n')
+    )
+    cm = load(flat, meshes=False)
+    assert not np.any(cm.residual(cm.q_home)) and cm.assembly_sign(cm.q_home) == 0
+    for theta in (0.2, -0.2):
+        q = cm.fk([theta])
+        assert cm.actuated(q)[0] == theta
+        assert np.max(np.abs(cm.residual(q))) <= 1e-12
