@@ -682,3 +682,68 @@ def test_fk_from_a_guess_exactly_at_a_singularity_is_tracked() -> None:
         q = cm.fk([theta])
         assert cm.actuated(q)[0] == theta
         assert np.max(np.abs(cm.residual(q))) <= 1e-12
+
+
+# ------------------------------------------------------------------ mobility
+def _two_axes(m1: float, fixed_kg: float | None = None) -> ChainModel:
+    """Two revolutes about z then x through one point, joined by a link of mass m1 [kg];
+    optionally a part of ``fixed_kg`` bolted to the last link. No closures."""
+    bolted = (
+        ""
+        if fixed_kg is None
+        else f"""
+  <link name="bolted">{_inertial(fixed_kg, (0.0, 0.0, 0.0))}</link>
+  <joint name="bolt" type="fixed"><parent link="outer"/><child link="bolted"/>
+    <origin xyz="0 0 0.1"/></joint>"""
+    )
+    urdf = f"""<?xml version="1.0"?>
+<robot name="two_axes">
+  <link name="base">{_inertial(1.0)}</link>
+  <link name="inner">{_inertial(m1, (0.0, 0.0, 0.0))}</link>
+  <link name="outer">{_inertial(1.0)}</link>{bolted}
+  <joint name="z_axis" type="revolute"><parent link="base"/><child link="inner"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="x_axis" type="revolute"><parent link="inner"/><child link="outer"/>
+    <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+    yml = "closed_loop: []\ntype: []\nname_mot: ['z_axis', 'x_axis']\n"
+    return ChainModel.from_strings(urdf, yml, "two_axes", meshes=False)
+
+
+def test_a_link_of_exactly_the_massless_limit_is_a_part() -> None:
+    """MASSLESS_KG = 1e-6: lighter links join the two axes into a universal joint."""
+    from pm_pin.chain import count_joints
+
+    light, limit = count_joints(_two_axes(5e-7)), count_joints(_two_axes(1e-6))
+    assert (light["parts"], light["joints"]["universal"], light["joints"]["revolute"]) == (1, 1, 0)
+    assert (limit["parts"], limit["joints"]["universal"], limit["joints"]["revolute"]) == (2, 0, 2)
+    assert (
+        6 * light["parts"] - light["constraints"] == 2 == 6 * limit["parts"] - limit["constraints"]
+    )
+
+
+def test_a_bolted_part_of_exactly_the_massless_limit_counts() -> None:
+    from pm_pin.chain import count_joints
+
+    light, limit = count_joints(_two_axes(1.0, 5e-7)), count_joints(_two_axes(1.0, 1e-6))
+    assert (light["parts"], light["joints"]["fixed"]) == (2, 0)
+    assert (limit["parts"], limit["joints"]["fixed"]) == (3, 1)
+
+
+def test_the_drift_of_each_sample_is_its_most_open_closure() -> None:
+    """The own Stewart platform (a '3d' closure per leg but the one that closes the tree)
+    falling for 20 ms: each sample's drift is the largest of its closures' point
+    distances at that sample, the last one included."""
+    from pm_pin.chain import ChainDynamics
+
+    folder = DATA / "own" / "stewart"
+    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    res = ChainDynamics(cm).simulate(
+        cm.q_home, 0.02, lambda t, q, v: np.zeros(6), dt=1e-3, kp=0.0, kd=0.0
+    )
+    assert len(cm.closures) > 1
+    for q, drift in zip(res.q, res.closure_drift, strict=True):
+        gaps = np.linalg.norm(cm.residual(q).reshape(-1, 3), axis=1)  # one row per closure
+        assert math.isclose(drift, float(np.max(gaps)), rel_tol=1e-9, abs_tol=1e-15)
+    assert res.max_drift > 1e-9  # it does drift: the check above sees something
