@@ -685,9 +685,16 @@ def test_fk_from_a_guess_exactly_at_a_singularity_is_tracked() -> None:
 
 
 # ------------------------------------------------------------------ mobility
-def _two_axes(m1: float, fixed_kg: float | None = None) -> ChainModel:
-    """Two revolutes about z then x through one point, joined by a link of mass m1 [kg];
-    optionally a part of ``fixed_kg`` bolted to the last link. No closures."""
+CENTRE = (0.3, 0.2, 0.0)  # where the axes of :func:`_two_axes` meet [m]
+
+
+def _two_axes(
+    m1: float, fixed_kg: float | None = None, third: bool = False, coaxial: bool = False
+) -> ChainModel:
+    """Two revolutes about z then x (``coaxial``: z) through CENTRE, joined by a link of
+    mass m1 [kg] (and
+    with ``third`` a third about y through it, after another link of m1); optionally a
+    part of ``fixed_kg`` bolted to the last link. No closures."""
     bolted = (
         ""
         if fixed_kg is None
@@ -696,15 +703,24 @@ def _two_axes(m1: float, fixed_kg: float | None = None) -> ChainModel:
   <joint name="bolt" type="fixed"><parent link="outer"/><child link="bolted"/>
     <origin xyz="0 0 0.1"/></joint>"""
     )
+    x_child, y_axis = "outer", ""
+    if third:
+        x_child = "middle"
+        y_axis = f"""
+  <link name="middle">{_inertial(m1, (0.0, 0.0, 0.0))}</link>
+  <joint name="y_axis" type="revolute"><parent link="middle"/><child link="outer"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"""
     urdf = f"""<?xml version="1.0"?>
 <robot name="two_axes">
   <link name="base">{_inertial(1.0)}</link>
   <link name="inner">{_inertial(m1, (0.0, 0.0, 0.0))}</link>
   <link name="outer">{_inertial(1.0)}</link>{bolted}
   <joint name="z_axis" type="revolute"><parent link="base"/><child link="inner"/>
+    <origin xyz="{CENTRE[0]!r} {CENTRE[1]!r} 0"/>
     <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-  <joint name="x_axis" type="revolute"><parent link="inner"/><child link="outer"/>
-    <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="x_axis" type="revolute"><parent link="inner"/><child link="{x_child}"/>
+    <axis xyz="{"0 0 1" if coaxial else "1 0 0"}"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>{y_axis}
 </robot>
 """
     yml = "closed_loop: []\ntype: []\nname_mot: ['z_axis', 'x_axis']\n"
@@ -747,3 +763,44 @@ def test_the_drift_of_each_sample_is_its_most_open_closure() -> None:
         gaps = np.linalg.norm(cm.residual(q).reshape(-1, 3), axis=1)  # one row per closure
         assert math.isclose(drift, float(np.max(gaps)), rel_tol=1e-9, abs_tol=1e-15)
     assert res.max_drift > 1e-9  # it does drift: the check above sees something
+
+
+def test_revolutes_through_one_point_are_one_joint_centred_there() -> None:
+    """Two axes through CENTRE by a massless link: a universal joint, three a spherical
+    one, each with CENTRE as its centre (the point their axes share)."""
+    from pm_pin.chain import count_joints
+
+    for third, kind in ((False, "universal"), (True, "spherical")):
+        counted = count_joints(_two_axes(0.0, third=third))
+        assert counted["joints"][kind] == 1 and counted["parts"] == 1, counted
+        ((_, centre),) = counted["centres"]
+        assert np.allclose(centre, CENTRE, atol=1e-12)
+    # two revolutes about one line are no universal joint (their axes do not cross)
+    coaxial = count_joints(_two_axes(0.0, coaxial=True))
+    assert (coaxial["joints"]["universal"], coaxial["joints"]["revolute"]) == (0, 2)
+
+
+def test_the_mobility_of_the_parallelogram_by_hand(pg: ChainModel) -> None:
+    """Three moving parts, three revolutes and a ball at the cut: 6 * 3 - (3 * 5 + 3) = 0
+    by Gruebler, one DOF in truth (the plane makes three constraints redundant; the
+    rank of G is 2); the margin is the smallest relative singular value of [G; S_a]."""
+    from pm_pin.chain import mobility_report
+
+    q = closed_form(pg, 0.3)
+    rep = mobility_report(pg, q)
+    assert (rep["parts"], rep["gruebler_dof"], rep["constraint_rank"]) == (3, 0, 2)
+    assert (rep["jacobian_dof"], rep["dof_with_actuators_locked"]) == (1, 0)
+    locked = np.vstack([pg.constraint_jacobian(q), [[1.0, 0.0, 0.0]]])  # crank_a is v[0]
+    sv = np.linalg.svd(locked, compute_uv=False)
+    assert math.isclose(rep["singularity_margin"], sv[2] / sv[0], rel_tol=1e-9)
+    assert not rep["near_singular"]
+
+
+def test_a_weld_counts_six_constraints() -> None:
+    """The own four-bar: four moving parts, four revolutes, a '6d' weld at the cut:
+    6 * 4 - (4 * 5 + 6) = -2 (a planar loop: 3 redundant, 1 DOF)."""
+    from pm_pin.chain import mobility_report
+
+    folder = DATA / "own" / "four_bar"
+    rep = mobility_report(ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml"))
+    assert (rep["parts"], rep["gruebler_dof"], rep["jacobian_dof"]) == (4, -2, 1)
