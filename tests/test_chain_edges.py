@@ -143,6 +143,9 @@ def test_fk_names_the_guess_and_refuses_a_batch_of_targets(pg: ChainModel) -> No
     with pytest.raises(InvalidArgument) as info:
         pg.residual(pg.q_home[None])
     assert info.value.argument == "q"
+    with pytest.raises(InvalidArgument) as info:
+        pg.ik("coupler_tip")  # neither a position nor a rotation
+    assert info.value.argument == "position, rotation"
 
 
 def test_the_assembly_sign_is_the_sign_of_det_gp(pg: ChainModel) -> None:
@@ -804,3 +807,22 @@ def test_a_weld_counts_six_constraints() -> None:
     folder = DATA / "own" / "four_bar"
     rep = mobility_report(ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml"))
     assert (rep["parts"], rep["gruebler_dof"], rep["jacobian_dof"]) == (4, -2, 1)
+
+
+# ------------------------------------------------------------------ IK
+def test_ik_without_the_mode_check_reaches_the_orientation_from_a_turned_guess() -> None:
+    """keep_mode=False goes straight to the continuation (along the geodesic from the
+    guess's orientation R0 to the target): from a guess where R0 is not the identity the
+    answer still has the target orientation (the agile eye's platform)."""
+    from pm_pin.rotations import exp_so3
+
+    folder = DATA / "own" / "agile_eye"
+    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    fid = cm.model.getFrameId("platform_centre")
+    guess = cm.ik("platform_centre", rotation=exp_so3(np.array([0.3, -0.2, 0.1])))
+    for w in ([-0.2, 0.35, 0.0], [0.1, 0.1, -0.4]):
+        target = exp_so3(np.array(w))
+        q = cm.ik("platform_centre", rotation=target, guess=guess, keep_mode=False)
+        assert np.max(np.abs(cm.residual(q))) <= 1e-12
+        R = pin.updateFramePlacement(cm.model, cm.data, fid).rotation
+        assert np.allclose(R, target, atol=1e-10)
