@@ -826,3 +826,47 @@ def test_ik_without_the_mode_check_reaches_the_orientation_from_a_turned_guess()
         assert np.max(np.abs(cm.residual(q))) <= 1e-12
         R = pin.updateFramePlacement(cm.model, cm.data, fid).rotation
         assert np.allclose(R, target, atol=1e-10)
+
+
+def _arm() -> ChainModel:
+    """A 3R arm without closures: yaw (z), shoulder (y), elbow (y) 0.3 m up, tip 0.2 m on."""
+    inertial = _inertial(1.0, (1e-3, 1e-3, 1e-3))
+    lim = '<limit lower="-4" upper="4" effort="1" velocity="1"/>'
+    urdf = f"""<?xml version="1.0"?>
+<robot name="arm">
+  <link name="base">{inertial}</link><link name="l0">{inertial}</link>
+  <link name="l1">{inertial}</link><link name="l2">{inertial}</link><link name="tip"/>
+  <joint name="yaw" type="revolute"><parent link="base"/><child link="l0"/>
+    <axis xyz="0 0 1"/>{lim}</joint>
+  <joint name="shoulder" type="revolute"><parent link="l0"/><child link="l1"/>
+    <axis xyz="0 1 0"/>{lim}</joint>
+  <joint name="elbow" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>{lim}</joint>
+  <joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/>
+    <origin xyz="0 0 0.2"/></joint>
+</robot>"""
+    yml = "closed_loop: []\ntype: []\nname_mot: ['yaw', 'shoulder', 'elbow']\n"
+    return ChainModel.from_strings(urdf, yml, "arm", meshes=False)
+
+
+def test_ik_keeps_the_working_mode_of_its_guess() -> None:
+    """The arm's working mode is the sign of det J (the tip's position Jacobian, square).
+    From the guess (0, 0.3, 0.8) plain Newton reaches a target behind the arm by bending
+    the shoulder over the top, which flips the sign; the IK turns the yaw instead."""
+    cm = _arm()
+    fid = cm.model.getFrameId("tip")
+
+    def tip_and_sign(q: np.ndarray) -> tuple[np.ndarray, float]:
+        cm.residual(q)
+        pin.computeJointJacobians(cm.model, cm.data, q)
+        J = pin.getFrameJacobian(cm.model, cm.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return np.array(cm.data.oMf[fid].translation), float(np.sign(np.linalg.det(J[:3])))
+
+    guess = np.array([0.0, 0.3, 0.8])
+    target, flipped = tip_and_sign(np.array([0.08, -1.62, 1.84]))
+    assert flipped != tip_and_sign(guess)[1]
+    plain = cm.solve(guess, None, 1e-12, 50, "plain Newton", cm.pose_task("tip", target))[0]
+    assert tip_and_sign(plain)[1] == flipped  # what keep_mode must not return
+    q = cm.ik("tip", target, guess=guess)
+    p, sign = tip_and_sign(q)
+    assert np.allclose(p, target, atol=1e-12) and sign == tip_and_sign(guess)[1]
