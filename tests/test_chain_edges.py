@@ -870,3 +870,19 @@ def test_ik_keeps_the_working_mode_of_its_guess() -> None:
     q = cm.ik("tip", target, guess=guess)
     p, sign = tip_and_sign(q)
     assert np.allclose(p, target, atol=1e-12) and sign == tip_and_sign(guess)[1]
+
+
+def test_a_solver_step_is_at_most_max_step_long(pg: ChainModel) -> None:
+    """MAX_STEP = 0.3 (rad here): from crank_a turned by 0.8 rad the Newton step of the
+    passive joints, -G_p^-1 c on the independent rows, is longer; the first step taken
+    is that step shortened to 0.3 (one iteration allowed: the iterate is kept)."""
+    q0 = pg.with_actuated(pg.q_home, [0.8])
+    c, G = pg.residual_and_jacobian(q0)
+    rows, idx = pg.independent_rows, pg.idx_passive
+    newton = -np.linalg.solve(G[np.ix_(rows, idx)], c[rows])
+    assert np.linalg.norm(newton) > 0.3
+    with pytest.raises(ConvergenceError):
+        pg.project(q0, free=idx, max_iter=1)
+    step = pg.last_iterate - q0
+    assert np.allclose(step[idx], 0.3 * newton / np.linalg.norm(newton), atol=1e-12)
+    assert math.isclose(float(np.linalg.norm(step)), 0.3, rel_tol=1e-12)
