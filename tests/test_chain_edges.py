@@ -886,3 +886,17 @@ def test_a_solver_step_is_at_most_max_step_long(pg: ChainModel) -> None:
     step = pg.last_iterate - q0
     assert np.allclose(step[idx], 0.3 * newton / np.linalg.norm(newton), atol=1e-12)
     assert math.isclose(float(np.linalg.norm(step)), 0.3, rel_tol=1e-12)
+
+
+def test_the_origin_index_reads_each_joints_position_from_the_placement_view() -> None:
+    """x, y, z of each joint in turn, against Pinocchio's oMi (the own Stewart platform)."""
+    from pm_pin.chain.points import origin_index
+
+    folder = DATA / "own" / "stewart"
+    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    assert cm._points is not None
+    q = cm.fk(np.array([0.01, -0.02, 0.015, 0.0, 0.005, -0.01]))
+    cm.residual(q)  # the placements of q in data
+    joints = [3, 1, cm.model.njoints - 1]
+    want = np.concatenate([cm.data.oMi[j].translation for j in joints])
+    assert np.array_equal(cm._points.placements[origin_index(joints)], want)
