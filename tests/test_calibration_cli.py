@@ -132,7 +132,7 @@ def test_fit_writes_params_and_everything_regenerated(
     assert not list(tmp_path.rglob(".*.tmp"))
     # the C kinematics carries the zero offsets, the sizing compares the two machines
     comp = (export / "linuxcnc/pmpinkins.comp").read_text()
-    zero = re.search(r"pmk_zero\[3\] = \{([^}]+)\}", comp).group(1)  # type: ignore[union-attr]
+    zero = re.search(r"\.zero = \{([^}]+)\}", comp).group(1)  # type: ignore[union-attr]
     assert [float(v) for v in zero.split(",")] == pytest.approx(
         [v * 1e3 for v in params.slider_zero_offset], abs=1e-12
     )
