@@ -404,6 +404,42 @@ def test_status_codes_become_the_engine_errors() -> None:
     assert res.status.tolist() == [3, 0]
 
 
+def test_the_fast_entry_points_check_their_buffers_and_return_new_arrays() -> None:
+    """_kinematics.fk / ik (METH_FASTCALL) take float64 buffers of the model's sizes and
+    refuse others; CoreChain copies what they refuse (a strided view, a list) and gives
+    the same bits; each solve's q is a new array that later solves leave alone."""
+    from pm_pin.core._lib import module
+
+    cm, cc = chain("own/stewart"), core("own/stewart")
+    ext, qa = module(), cm.actuated(cm.q_home) + _step(cm)
+    assert cc.solve_fk(qa, cm.q_home) == 0
+    first = cc.q_out
+    assert cc.solve_fk(qa - _step(cm), cm.q_home) == 0 and cc.q_out is not first
+    assert first.tobytes() == cc.fk(qa, cm.q_home).tobytes()
+    strided = np.repeat(cm.q_home, 2)[::2]
+    assert not strided.flags.c_contiguous
+    assert cc.solve_fk(qa, strided) == 0 and cc.q_out.tobytes() == first.tobytes()
+    assert cc.fk(list(qa), list(cm.q_home)).tobytes() == first.tobytes()
+    out = np.empty(cm.nq)
+    assert ext.fk(cc._ctx, qa, cm.q_home, out) == 0 and out.tobytes() == first.tobytes()
+    for args in (
+        (qa[:-1], cm.q_home, out),  # too few actuated values
+        (qa, cm.q_home[:-1], out),  # a short guess
+        (qa, cm.q_home.astype(np.float32), out),  # not float64
+        (qa, out, out),  # out is the guess
+    ):
+        with pytest.raises(ValueError):
+            ext.fk(cc._ctx, *args)
+    readonly = np.empty(cm.nq)
+    readonly.flags.writeable = False
+    with pytest.raises((BufferError, ValueError)):
+        ext.fk(cc._ctx, qa, cm.q_home, readonly)
+    with pytest.raises(TypeError):
+        ext.ik(cc._ctx, None, cm.q_home)
+    with pytest.raises(ValueError):
+        ext.fk(object(), qa, cm.q_home, out)  # not a context
+
+
 # ------------------------------------------------------------- plain C, no Python
 PLAIN_C_MAIN = r"""
 #include <stdio.h>

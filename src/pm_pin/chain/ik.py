@@ -145,7 +145,7 @@ class ChainIK(ChainSolvers):
         except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
             return None
         if status == OK:
-            q = core.q_out.copy()
+            q = core.q_out  # a new array per solve
             pin.forwardKinematics(self.model, self.data, q)  # as the Python engine leaves it
             return q
         if status == BAD_INPUT:

@@ -842,7 +842,7 @@ class ChainSolvers:
             except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
                 status = BAD_INPUT
             if status == OK:
-                q = core.q_out.copy()
+                q = core.q_out  # a new array per solve
                 pin.forwardKinematics(self.model, self.data, q)  # as the Python engine leaves it
                 return q
             if status != BAD_INPUT:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import importlib
 import warnings
+from typing import Any
 
 #: The ABI version of the C sources these bindings were written for (pmc_abi_version()).
 ABI_VERSION = 2
@@ -33,6 +34,9 @@ def _load() -> tuple[ctypes.CDLL | None, str]:
         return None, f"{mod.__file__} cannot be loaded ({exc})"
     if version != ABI_VERSION:
         return None, f"{mod.__file__} has ABI {version}, these bindings need {ABI_VERSION}"
+    if not all(hasattr(mod, f) for f in ("context", "fk", "ik")):
+        return None, f"{mod.__file__} has no fast entry points (rebuild pm_pin)"
+    _state["module"] = mod
     return lib, ""
 
 
@@ -42,6 +46,12 @@ def library() -> ctypes.CDLL | None:
         _state["lib"], _state["reason"] = _load()
     lib = _state["lib"]
     return lib if isinstance(lib, ctypes.CDLL) else None
+
+
+def module() -> Any:
+    """The extension module ``pm_pin.core._kinematics`` (its METH_FASTCALL solvers ``fk`` /
+    ``ik``), or None where the core is not loaded."""
+    return _state["module"] if library() is not None else None
 
 
 def reason() -> str:

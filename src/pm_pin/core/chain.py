@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pm_pin.core._lib import library, reason
+from pm_pin.core._lib import library, module, reason
 from pm_pin.core.export import CoreArrays
 from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.validate import ROTATION_TOL
@@ -221,31 +221,26 @@ class CoreChain:
         # the actuated joints' q indices, and which take (cos, sin)
         self._act_q = a.idx_q[a.actuated_joint].astype(np.intp)
         self._act_unb = a.kind[a.actuated_joint] == 2
+        self._qa_shape = (self.n_actuated,)
         self._opt = _Options(DEFAULT_TOL, 50, 1, ROTATION_TOL)
         self._opt_other = _Options(DEFAULT_TOL, 50, 1, ROTATION_TOL)  # other settings, per call
         self._rep = _Report()
         self._task = _Task()
-        # Hot-path buffers with fixed addresses (numpy's .ctypes costs microseconds per use):
-        # the inputs are copied in, the outputs copied out; nothing in them outlives a call.
-        self._qa_in = np.zeros(max(self.n_actuated, 1))
-        self._qa_view = self._qa_in[: self.n_actuated]
-        self._q_in = np.zeros(self.nq)
-        self._q_out = np.zeros(self.nq)
+        # The solvers' fast entry points (_kinematics.fk / ik, METH_FASTCALL): a context of
+        # the addresses above (this object keeps them alive), the call's arrays as buffers.
         ds = ctypes.sizeof(_dbl)
         task_doubles = np.frombuffer(self._task, dtype=np.float64, count=ctypes.sizeof(_Task) // ds)
         self._task_frame = task_doubles[_Task.frame.offset // ds :][:12]
         self._task_pos = task_doubles[_Task.position.offset // ds :][:3]
         self._task_rot = task_doubles[_Task.rotation.offset // ds :][:9].reshape(3, 3)
-        vp = ctypes.c_void_p
-        self._p = {
-            "m": vp(self._mp), "w": vp(self._wp), "iw": vp(self._iwp),
-            "qa": vp(_ptr(self._qa_in)), "q": vp(_ptr(self._q_in)), "out": vp(_ptr(self._q_out)),
-            "opt": vp(ctypes.addressof(self._opt)), "opt2": vp(ctypes.addressof(self._opt_other)),
-            "rep": vp(ctypes.addressof(self._rep)), "task": vp(ctypes.addressof(self._task)),
-        }  # fmt: skip
-        p = self._p
-        self._fk_args = (p["m"], p["qa"], p["q"], p["opt"], p["w"], p["iw"], p["out"], p["rep"])
-        self._ik_args = (p["m"], p["task"], p["q"], p["opt"], p["w"], p["iw"], p["out"], p["rep"])
+        ext = module()
+        self._ctx = ext.context(
+            self._mp, ctypes.addressof(self._opt), self._wp, self._iwp,
+            ctypes.addressof(self._rep), ctypes.addressof(self._task),
+        )  # fmt: skip
+        self._cfk, self._cik = ext.fk, ext.ik
+        self._opt_other_addr = ctypes.addressof(self._opt_other)
+        self._q_out = np.zeros(self.nq)
         self._task_key: tuple[str, int] | None = None  # the frame and kind the task holds
 
     # ----------------------------------------------------------- constructors
@@ -345,10 +340,9 @@ class CoreChain:
     def residual(self, q: ArrayLike) -> FloatArray:
         """Closure residual c(q), (n_constraints,): [m] for positions, [rad] for
         orientations (as ChainModel.residual)."""
-        p = self._p
-        self._load(self._q_in, q, "q")
+        qv = self._q(q)
         c = np.empty(self.n_constraints)
-        self._fn["pmc_residual"](p["m"], p["q"], p["w"], _ptr(c), None)
+        self._fn["pmc_residual"](self._mp, _ptr(qv), self._wp, _ptr(c), None)
         return c
 
     def residual_and_jacobian(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -404,11 +398,11 @@ class CoreChain:
         opt.rotation_tol = ROTATION_TOL if check_rotation else 0.0
         return opt
 
-    def _options_ptr(
+    def _options_addr(
         self, tol: float, max_iter: int, keep_mode: bool, check_rotation: bool = True
-    ) -> ctypes.c_void_p:
+    ) -> int:
         opt = self._options(tol, max_iter, keep_mode, check_rotation)
-        return self._p["opt"] if opt is self._opt else self._p["opt2"]
+        return ctypes.addressof(opt)
 
     def _load(self, buf: FloatArray, value: ArrayLike, name: str) -> None:
         """Copy ``value`` into ``buf`` (same shape, else InvalidArgument)."""
@@ -418,13 +412,18 @@ class CoreChain:
                 raise InvalidArgument(name, f"must have shape {buf.shape}, got {value.shape}")
         np.copyto(buf, value)
 
-    def _load_guess(self, guess: ArrayLike | None) -> None:
-        """Copy the guess (default: home) into the solvers' input buffer."""
-        buf = self._q_in
-        if type(guess) is np.ndarray and guess.shape == buf.shape:
-            np.copyto(buf, guess)
-        else:
-            self._load(buf, self._guess(guess), "guess")
+    def _checked(self, value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
+        """``value`` as a C-contiguous float64 array of ``shape``, else InvalidArgument."""
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+        if arr.shape != shape:
+            raise InvalidArgument(name, f"must have shape {shape}, got {arr.shape}")
+        return arr
+
+    def _checked_guess(self, guess: ArrayLike | None) -> FloatArray:
+        """The guess (default: home) as the solvers take it."""
+        if type(guess) is np.ndarray and guess.dtype == np.float64 and guess.shape == (self.nq,):
+            return guess
+        return self._checked(self._guess(guess), (self.nq,), "guess")
 
     def _guess(self, guess: ArrayLike | None) -> FloatArray:
         if guess is None:
@@ -465,23 +464,12 @@ class CoreChain:
             InvalidArgument: ``qa`` or the guess of the wrong shape or not finite.
             ConvergenceError: no solution in the guess's assembly mode was found.
         """
-        buf = self._qa_view
-        if type(qa) is np.ndarray and qa.shape == buf.shape:  # the hot path, inlined
-            np.copyto(buf, qa)
-        else:
-            self._load(buf, qa, "actuated values")
-        self._load_guess(guess)
-        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
-            status = self._fn["pmc_fk"](*self._fk_args)
-        else:
-            p = self._p
-            status = self._fn["pmc_fk"](
-                p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
-                p["iw"], p["out"], p["rep"],
-            )  # fmt: skip
+        if not (type(qa) is np.ndarray and qa.dtype == np.float64 and qa.shape == self._qa_shape):
+            qa = self._checked(qa, self._qa_shape, "actuated values")
+        status = self._run(self._cfk, qa, self._checked_guess(guess), tol, max_iter, keep_mode)
         if status:
             self._raise("compiled closed-loop FK", self._rep, tol)
-        return self._q_out.copy()
+        return self._q_out
 
     # ------------------------------------------------- raw solves (no raising)
     def solve_fk(
@@ -498,17 +486,7 @@ class CoreChain:
         ``guess`` (nq,) must be float64 arrays of those shapes (finiteness is checked in
         C: BAD_INPUT); ``tol`` > 0 finite and ``max_iter`` >= 0 an int (else ValueError).
         The chain engine's fast path (:meth:`pm_pin.chain.model.ChainModel.fk`)."""
-        np.copyto(self._qa_view, qa)
-        np.copyto(self._q_in, guess)
-        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
-            return int(self._fn["pmc_fk"](*self._fk_args))
-        p = self._p
-        return int(
-            self._fn["pmc_fk"](
-                p["m"], p["qa"], p["q"], self._options_ptr(tol, max_iter, keep_mode), p["w"],
-                p["iw"], p["out"], p["rep"],
-            )
-        )  # fmt: skip
+        return self._run(self._cfk, qa, guess, tol, max_iter, keep_mode)
 
     def solve_ik(
         self,
@@ -527,19 +505,37 @@ class CoreChain:
         that is not finite, or (``check_rotation``) a rotation that fails
         pm_pin.validate's rotation check, is BAD_INPUT."""
         self._make_task(self._task, frame, position, rotation)
-        np.copyto(self._q_in, guess)
-        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True and check_rotation:
-            return int(self._fn["pmc_ik"](*self._ik_args))
-        p = self._p
-        opt = self._options_ptr(tol, max_iter, keep_mode, check_rotation)
-        return int(
-            self._fn["pmc_ik"](p["m"], p["task"], p["q"], opt, p["w"], p["iw"], p["out"], p["rep"])
-        )
+        return self._run(self._cik, None, guess, tol, max_iter, keep_mode, check_rotation)
+
+    def _run(
+        self,
+        fn: Any,
+        qa: FloatArray | None,
+        guess: FloatArray,
+        tol: float,
+        max_iter: int,
+        keep_mode: bool,
+        check_rotation: bool = True,
+    ) -> int:
+        """One solve through the fast entry point ``fn`` into a new :attr:`q_out`."""
+        out = np.empty(self.nq)
+        self._q_out = out
+        default = tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True and check_rotation
+        opt = 0 if default else self._options_addr(tol, max_iter, keep_mode, check_rotation)
+        try:
+            if default:
+                return int(fn(self._ctx, qa, guess, out))
+            return int(fn(self._ctx, qa, guess, out, opt))
+        except (BufferError, ValueError, TypeError):  # not C-contiguous float64: copies
+            qa = None if qa is None else np.ascontiguousarray(qa, dtype=np.float64)
+            guess = np.ascontiguousarray(guess, dtype=np.float64)
+            opt = opt or ctypes.addressof(self._opt)
+            return int(fn(self._ctx, qa, guess, out, opt))
 
     @property
     def q_out(self) -> FloatArray:
         """The last raw solve's q (nq,): the solution, or the last iterate or point tracked
-        (a buffer the next solve overwrites: copy it)."""
+        (a new array per solve: the next solve does not write to it)."""
         return self._q_out
 
     @property
@@ -608,19 +604,11 @@ class CoreChain:
             ConvergenceError: out of reach, at a singularity, or only in another mode.
         """
         self._make_task(self._task, frame, position, rotation)
-        self._load_guess(guess)
-        if tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True:
-            status = self._fn["pmc_ik"](*self._ik_args)
-        else:
-            p = self._p
-            status = self._fn["pmc_ik"](
-                p["m"], p["task"], p["q"], self._options_ptr(tol, max_iter, keep_mode),
-                p["w"], p["iw"], p["out"], p["rep"],
-            )  # fmt: skip
+        status = self._run(self._cik, None, self._checked_guess(guess), tol, max_iter, keep_mode)
         if status:
             name = frame if isinstance(frame, str) else f"on joint {frame[0]}"
             self._raise(f"compiled closed-loop IK of frame {name!r}", self._rep, tol)
-        return self._q_out.copy()
+        return self._q_out
 
     def _batch_guesses(self, guess: ArrayLike | None, n: int) -> tuple[FloatArray, int]:
         if guess is None:
