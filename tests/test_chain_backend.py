@@ -200,3 +200,37 @@ def test_the_servo_on_the_core_is_the_model_from_the_last_solution() -> None:
     np.testing.assert_array_equal(cm.fk_path(path), np.array([cm.fk(qa) for qa in path[:1]] + [
         cm.fk(path[k], cm.fk_path(path[:k])[-1]) for k in range(1, len(path))
     ]))  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["robot_delta", "own/stewart"])
+def test_data_holds_the_last_solution_when_read_as_on_the_python_engine(name: str) -> None:
+    """After a compiled FK / IK, ``cm.data`` (read after the solve: the update is lazy)
+    has the placements of the solution, bit for bit as forwardKinematics gives them, like
+    the Python engine's; a change to the returned q does not reach it, and what a later
+    Python call writes into data is not undone by a pending compiled solution."""
+    core, py = load(name, "core"), load(name, "python")
+    qa = core.actuated(core.q_home) + _step(core)
+
+    def placements(cm: ChainModel) -> bytes:
+        return b"".join(np.asarray(M.homogeneous).tobytes() for M in cm.data.oMi)
+
+    def expected(q: np.ndarray) -> bytes:
+        d = core.model.createData()
+        pin.forwardKinematics(core.model, d, q)
+        return b"".join(np.asarray(M.homogeneous).tobytes() for M in d.oMi)
+
+    q = core.fk(qa, core.q_home)
+    py.fk(qa, core.q_home)
+    kept = q.copy()
+    q[:] = 0.0  # the caller's array is the caller's
+    assert placements(core) == expected(kept)
+    assert np.allclose(
+        [M.translation for M in core.data.oMi], [M.translation for M in py.data.oMi], atol=1e-9
+    )
+    frame = _frame(core)
+    target = _pose(core, kept, frame)
+    q2 = core.ik(frame, target.translation, target.rotation, core.q_home)
+    assert placements(core) == expected(q2)
+    core.fk(qa, core.q_home)
+    core.residual(q2)  # reads data (the fk's placements), then writes those of q2
+    assert placements(core) == expected(q2)  # not the earlier solution's, brought back

@@ -141,13 +141,12 @@ class ChainIK(ChainSolvers):
         else:
             q0 = self.check_configuration(guess, "guess")
         try:
-            status = core.solve_ik(frame, p, R, q0, tol, max_iter, keep_mode, check)
+            status = core.solve_ik(frame, p, R, q0, tol, max_iter, keep_mode, check, self._data_q)
         except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
             return None
-        if status == OK:
-            q = core.q_out  # a new array per solve
-            pin.forwardKinematics(self.model, self.data, q)  # as the Python engine leaves it
-            return q
+        if status == OK:  # the solution is in _data_q too: data follows when read
+            self._data_stale = True
+            return core.q_out  # a new array per solve
         if status == BAD_INPUT:
             return None
         rep = core.report

@@ -207,7 +207,7 @@ class ChainModel(ChainIK):
                         f"no such moving joint{did_you_mean(name, model.names)}",
                     )
         self.model: pin.Model = model
-        self.data: pin.Data = model.createData()
+        self.data = model.createData()
         if geoms:
             self.visual_model, self.collision_model = geoms
         else:
@@ -404,6 +404,8 @@ class ChainModel(ChainIK):
             self._core = CoreChain(CoreArrays.from_chain(self), frames, self.q_home)
         except core.UnsupportedModel as exc:
             return str(exc)
+        if self._data_q is None:  # kept: data may still lag behind the q in it
+            self._data_q = np.zeros(self.nq)
         return ""
 
     @property

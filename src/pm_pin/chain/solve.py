@@ -185,7 +185,6 @@ class ChainSolvers:
     """
 
     model: pin.Model
-    data: pin.Data
     nq: int
     nv: int
     n_constraints: int
@@ -198,6 +197,28 @@ class ChainSolvers:
     #: The compiled core that runs FK and IK (a :class:`~pm_pin.core.chain.CoreChain`),
     #: or None: the Python engine here runs them (the model's ``backend``).
     _core: Any = None
+    #: ``data`` is brought to the last compiled solution when it is next read: that q
+    #: (written by the core where a solve converges) and whether data lags behind it.
+    _data_q: FloatArray | None = None
+    _data_stale: bool = False
+
+    @property
+    def data(self) -> pin.Data:
+        """The chain's ``pin.Data``. After a solve the joint placements in it (``oMi``,
+        Pinocchio's ``forwardKinematics``) are those of the solution, as the Python
+        engine leaves them. After a solve on the compiled core that update is lazy: it is
+        made when ``data`` is next read (so a solve nobody reads the data of does not pay
+        for it). Hence read ``cm.data`` after the solve: a reference to the same object
+        taken before a compiled solve still shows the kinematics from before it."""
+        if self._data_stale:
+            self._data_stale = False
+            pin.forwardKinematics(self.model, self._data, self._data_q)
+        return self._data
+
+    @data.setter
+    def data(self, value: pin.Data) -> None:
+        self._data = value
+        self._data_stale = False
 
     def _res(self, q: FloatArray) -> FloatArray:  # pragma: no cover - the model's
         raise NotImplementedError
@@ -838,13 +859,12 @@ class ChainSolvers:
         core = self._core
         if core is not None:
             try:
-                status = core.solve_fk(target, q0, tol, max_iter, keep_mode)
+                status = core.solve_fk(target, q0, tol, max_iter, keep_mode, self._data_q)
             except InvalidArgument:  # settings the core refuses (tol <= 0): Python's answer
                 status = BAD_INPUT
-            if status == OK:
-                q = core.q_out  # a new array per solve
-                pin.forwardKinematics(self.model, self.data, q)  # as the Python engine leaves it
-                return q
+            if status == OK:  # the solution is in _data_q too: data follows when read
+                self._data_stale = True
+                return core.q_out  # a new array per solve
             if status != BAD_INPUT:
                 raise self._core_fk_error(status, target, q0, tol)
             finite_array(target, "actuated values")  # what was not finite: refused here

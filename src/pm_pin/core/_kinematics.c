@@ -82,22 +82,30 @@ static int get_doubles(PyObject *o, Py_buffer *v, Py_ssize_t n, int writable, co
     return 0;
 }
 
-/* the common part of fk / ik: (ctx, input, guess, out[, options]) */
+/* the common part of fk / ik: (ctx, input, guess, out[, options[, keep]]); options: an
+ * address, 0 for the context's; keep: None, or a buffer of nq doubles that a converged
+ * solution is copied into as well (left alone by a failed solve) */
 static PyObject *solve(PyObject *const *args, Py_ssize_t nargs, int fk)
 {
-    if (nargs != 4 && nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "takes (context, input, guess, out[, options])");
+    if (nargs < 4 || nargs > 6) {
+        PyErr_SetString(PyExc_TypeError,
+                        "takes (context, input, guess, out[, options[, keep]])");
         return NULL;
     }
     ctx *c = PyCapsule_GetPointer(args[0], CTX_NAME);
     if (c == NULL)
         return NULL;
     const pmc_options *opt = c->opt;
-    if (nargs == 5 && (opt = address(args[4])) == NULL)
-        return NULL;
+    if (nargs >= 5) {
+        void *p = PyLong_AsVoidPtr(args[4]);
+        if (p == NULL && PyErr_Occurred())
+            return NULL;
+        if (p != NULL)
+            opt = p;
+    }
     const pmc_model *m = c->m;
-    Py_buffer in = {0}, guess, out;
-    int with_in = fk;
+    Py_buffer in = {0}, guess, out, keep = {0};
+    int with_in = fk, with_keep = nargs == 6 && args[5] != Py_None;
     if (with_in && get_doubles(args[1], &in, m->nactuated, 0, "actuated values") < 0)
         return NULL;
     if (get_doubles(args[2], &guess, m->nq, 0, "guess") < 0)
@@ -108,8 +116,15 @@ static PyObject *solve(PyObject *const *args, Py_ssize_t nargs, int fk)
         PyErr_SetString(PyExc_ValueError, "out must not be an input");
         goto fail_out;
     }
+    if (with_keep && get_doubles(args[5], &keep, m->nq, 1, "keep") < 0)
+        goto fail_out;
     int status = fk ? pmc_fk(m, in.buf, guess.buf, opt, c->work, c->iwork, out.buf, c->rep)
                     : pmc_ik(m, c->task, guess.buf, opt, c->work, c->iwork, out.buf, c->rep);
+    if (with_keep) {
+        if (status == PMC_OK)
+            memmove(keep.buf, out.buf, (size_t)m->nq * sizeof(double));
+        PyBuffer_Release(&keep);
+    }
     PyBuffer_Release(&out);
     PyBuffer_Release(&guess);
     if (with_in)
@@ -125,14 +140,14 @@ fail_in:
     return NULL;
 }
 
-/* fk(ctx, qa, guess, out[, options]) -> status: pmc_fk into out */
+/* fk(ctx, qa, guess, out[, options[, keep]]) -> status: pmc_fk into out */
 static PyObject *fk(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     return solve(args, nargs, 1);
 }
 
-/* ik(ctx, None, guess, out[, options]) -> status: pmc_ik of the context's task into out */
+/* ik(ctx, None, guess, out[, options[, keep]]) -> status: pmc_ik of the context's task */
 static PyObject *ik(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
@@ -143,9 +158,11 @@ static PyMethodDef pmc_methods[] = {
     {"context", (PyCFunction)(void (*)(void))context, METH_FASTCALL,
      "context(model, options, work, iwork, report, task): a capsule of those addresses"},
     {"fk", (PyCFunction)(void (*)(void))fk, METH_FASTCALL,
-     "fk(context, qa, guess, out[, options]) -> status of pmc_fk, q into out"},
+     "fk(context, qa, guess, out[, options[, keep]]) -> status of pmc_fk, q into out "
+     "(and into keep where it converged)"},
     {"ik", (PyCFunction)(void (*)(void))ik, METH_FASTCALL,
-     "ik(context, None, guess, out[, options]) -> status of pmc_ik of the context's task"},
+     "ik(context, None, guess, out[, options[, keep]]) -> status of pmc_ik of the "
+     "context's task"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef pmc_module = {

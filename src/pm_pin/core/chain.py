@@ -479,14 +479,17 @@ class CoreChain:
         tol: float = DEFAULT_TOL,
         max_iter: int = 50,
         keep_mode: bool = True,
+        keep: FloatArray | None = None,
     ) -> int:
         """:meth:`fk` without the checks and without raising: the status (module constants
         OK .. TRACK_SINGULAR) is returned, the solution or last iterate is in
         :attr:`q_out`, the solve's report in :attr:`report`. ``qa`` (n_actuated,) and
         ``guess`` (nq,) must be float64 arrays of those shapes (finiteness is checked in
         C: BAD_INPUT); ``tol`` > 0 finite and ``max_iter`` >= 0 an int (else ValueError).
-        The chain engine's fast path (:meth:`pm_pin.chain.model.ChainModel.fk`)."""
-        return self._run(self._cfk, qa, guess, tol, max_iter, keep_mode)
+        The chain engine's fast path (:meth:`pm_pin.chain.model.ChainModel.fk`). ``keep``:
+        a C-contiguous float64 (nq,) array the solution is copied into as well where the
+        solve converges (untouched otherwise)."""
+        return self._run(self._cfk, qa, guess, tol, max_iter, keep_mode, True, keep)
 
     def solve_ik(
         self,
@@ -498,14 +501,15 @@ class CoreChain:
         max_iter: int = 50,
         keep_mode: bool = True,
         check_rotation: bool = True,
+        keep: FloatArray | None = None,
     ) -> int:
         """:meth:`ik` without raising on a failed solve (as :meth:`solve_fk`): the status is
         returned, q in :attr:`q_out`. ``position`` (3,) / ``rotation`` (3, 3) float arrays
         (or None), ``guess`` (nq,); a bad shape or frame raises InvalidArgument; a target
         that is not finite, or (``check_rotation``) a rotation that fails
-        pm_pin.validate's rotation check, is BAD_INPUT."""
+        pm_pin.validate's rotation check, is BAD_INPUT; ``keep`` as :meth:`solve_fk`'s."""
         self._make_task(self._task, frame, position, rotation)
-        return self._run(self._cik, None, guess, tol, max_iter, keep_mode, check_rotation)
+        return self._run(self._cik, None, guess, tol, max_iter, keep_mode, check_rotation, keep)
 
     def _run(
         self,
@@ -516,21 +520,24 @@ class CoreChain:
         max_iter: int,
         keep_mode: bool,
         check_rotation: bool = True,
+        keep: FloatArray | None = None,
     ) -> int:
-        """One solve through the fast entry point ``fn`` into a new :attr:`q_out`."""
+        """One solve through the fast entry point ``fn`` into a new :attr:`q_out` (and
+        ``keep``, where it converges)."""
         out = np.empty(self.nq)
         self._q_out = out
         default = tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True and check_rotation
         opt = 0 if default else self._options_addr(tol, max_iter, keep_mode, check_rotation)
         try:
+            if keep is not None:
+                return int(fn(self._ctx, qa, guess, out, opt, keep))
             if default:
                 return int(fn(self._ctx, qa, guess, out))
             return int(fn(self._ctx, qa, guess, out, opt))
         except (BufferError, ValueError, TypeError):  # not C-contiguous float64: copies
             qa = None if qa is None else np.ascontiguousarray(qa, dtype=np.float64)
             guess = np.ascontiguousarray(guess, dtype=np.float64)
-            opt = opt or ctypes.addressof(self._opt)
-            return int(fn(self._ctx, qa, guess, out, opt))
+            return int(fn(self._ctx, qa, guess, out, opt, keep))
 
     @property
     def q_out(self) -> FloatArray:
