@@ -192,16 +192,26 @@ static int factor(ws *w)
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
         w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL) ? OP_LS : OP_SQUARE;
-    } else {
-        gram(w, m > n, 0.0);
-        int s;
-        w->op = pmc_lu_factor(m > n ? n : m, w->F, w->piv, &s, PMC_GRAM_RTOL)
-                    ? OP_LS
-                    : (m > n ? OP_TALL : OP_WIDE);
+        if (w->op == OP_LS) {
+            gram_into(w, 1, 0.0, w->F);
+            gram_into(w, 0, 0.0, w->F2);
+        }
+    } else { /* the Gram matrix in F2 as well: one of the two OP_LS needs */
+        int s, k = m > n ? n : m;
+        gram_into(w, m > n, 0.0, w->F2);
+        memcpy(w->F, w->F2, (size_t)k * k * sizeof(double));
+        w->op = pmc_lu_factor(k, w->F, w->piv, &s, PMC_GRAM_RTOL) ? OP_LS
+                                                                   : (m > n ? OP_TALL : OP_WIDE);
+        if (w->op == OP_LS) { /* F = A^T A, F2 = A A^T: the one made, then the other */
+            if (m > n) {
+                memcpy(w->F, w->F2, (size_t)n * n * sizeof(double));
+                gram_into(w, 0, 0.0, w->F2);
+            } else {
+                gram_into(w, 1, 0.0, w->F);
+            }
+        }
     }
     if (w->op == OP_LS) { /* singular: rank-revealing factors of both Gram matrices */
-        gram_into(w, 1, 0.0, w->F);
-        gram_into(w, 0, 0.0, w->F2);
         w->rank = pmc_pchol_factor(n, w->F, w->piv, PMC_PCHOL_RTOL);
         w->rank2 = pmc_pchol_factor(m, w->F2, w->piv2, PMC_PCHOL_RTOL);
     }
@@ -346,8 +356,8 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int hav
         int ok;
         if (lam == 0.0) {
             if (!have_op) {
-                if (!g_here) {
-                    eval(w, q, w->c, 1);
+                if (!g_here) { /* the placements are of q unless a trial was rejected */
+                    eval_fwd(w, q, w->c, 1, stale);
                     stale = 0;
                 }
                 gather(w);
@@ -357,7 +367,7 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int hav
             ok = op_step(w, w->c, dq);
         } else {
             if (!g_here) {
-                eval(w, q, w->c, 1);
+                eval_fwd(w, q, w->c, 1, stale);
                 g_here = 1;
                 stale = 0;
             }
