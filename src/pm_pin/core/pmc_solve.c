@@ -185,13 +185,74 @@ static void gram_into(ws *w, int tall, double lam, double *F)
 
 static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
 
+/* pmc_lu_factor (the same pivots, sign, factors and singularity test), with each
+ * elimination restricted to the nonzero entries of the pivot row (listed in cols, n ints):
+ * the square systems of closed chains are sparse (a leg's rows see its own joints), and
+ * an update by a zero entry leaves the entry as it is */
+static int lu_factor_sparse(int n, double *A, int *piv, int *sign, double rtol, int *cols)
+{
+    int s = 1, singular = 0;
+    double amax = 0.0;
+    for (int i = 0; i < n * n; ++i)
+        if (fabs(A[i]) > amax)
+            amax = fabs(A[i]);
+    if (!isfinite(amax)) {
+        *sign = 0;
+        return 1;
+    }
+    for (int k = 0; k < n; ++k) {
+        int p = k;
+        double best = fabs(A[k * n + k]);
+        for (int i = k + 1; i < n; ++i) {
+            double v = fabs(A[i * n + k]);
+            if (v > best) {
+                best = v;
+                p = i;
+            }
+        }
+        piv[k] = p;
+        if (!(best > 0.0)) {
+            *sign = 0;
+            return 1;
+        }
+        if (!(best > rtol * amax))
+            singular = 1;
+        if (p != k) {
+            s = -s;
+            for (int j = 0; j < n; ++j) {
+                double t = A[k * n + j];
+                A[k * n + j] = A[p * n + j];
+                A[p * n + j] = t;
+            }
+        }
+        double d = A[k * n + k];
+        if (d < 0.0)
+            s = -s;
+        const double *rk = A + (size_t)k * n;
+        int nc = 0;
+        for (int j = k + 1; j < n; ++j)
+            if (rk[j] != 0.0)
+                cols[nc++] = j;
+        for (int i = k + 1; i < n; ++i) {
+            double *ri = A + (size_t)i * n, f = ri[k] / d;
+            ri[k] = f;
+            if (f != 0.0)
+                for (int c = 0; c < nc; ++c)
+                    ri[cols[c]] -= f * rk[cols[c]];
+        }
+    }
+    *sign = s;
+    return singular;
+}
+
 /* Factor the step operator of A; returns the sign of det A when square (else 0). */
 static int factor(ws *w)
 {
     int m = w->nsel, n = w->nfree, sign = 0;
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-        w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL) ? OP_LS : OP_SQUARE;
+        w->op = lu_factor_sparse(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2) ? OP_LS
+                                                                                : OP_SQUARE;
         if (w->op == OP_LS) {
             gram_into(w, 1, 0.0, w->F);
             gram_into(w, 0, 0.0, w->F2);
