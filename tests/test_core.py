@@ -435,7 +435,24 @@ def test_the_fast_entry_points_check_their_buffers_and_return_new_arrays() -> No
     with pytest.raises((BufferError, ValueError)):
         ext.fk(cc._ctx, qa, cm.q_home, readonly)
     with pytest.raises(TypeError):
-        ext.ik(cc._ctx, None, cm.q_home)
+        ext.ik(cc._ctx, None, None, cm.q_home)
+    frame = _ik_frame(cm)
+    M = cc.frame_placement(first, frame)
+    q = cc.ik(frame, M[:3, 3], M[:3, :3], cm.q_home)
+    assert cc.ik(frame, list(M[:3, 3]), M[:3, :3].tolist(), cm.q_home).tobytes() == q.tobytes()
+    assert cc.solve_ik(frame, M[:3, 3], np.asfortranarray(M[:3, :3]), cm.q_home) == 0
+    assert cc.q_out.tobytes() == q.tobytes()
+    assert ext.ik(cc._ctx, M[:3, 3], M[:3, :3], cm.q_home, out) == 0  # strided views
+    assert out.tobytes() == q.tobytes()
+    exact = np.round(M[:3, 3] * 1e3).astype(int)  # integers: copied to float64
+    assert cc.solve_ik(frame, exact / 1.0, M[:3, :3], cm.q_home) == cc.solve_ik(
+        frame, exact, M[:3, :3], cm.q_home
+    )
+    for position, rotation in ((M[:2, 3], None), (None, M[:2, :3])):
+        with pytest.raises(InvalidArgument):
+            cc.solve_ik(frame, position, rotation, cm.q_home)
+        with pytest.raises(ValueError):
+            ext.ik(cc._ctx, position, rotation, cm.q_home, out)
     with pytest.raises(ValueError):
         ext.fk(object(), qa, cm.q_home, out)  # not a context
 

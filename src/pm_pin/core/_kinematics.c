@@ -26,7 +26,7 @@ typedef struct ctx {
     double *work;
     int *iwork;
     pmc_report *rep;
-    const pmc_task *task;
+    pmc_task *task;
 } ctx;
 
 static void ctx_free(PyObject *cap) { PyMem_Free(PyCapsule_GetPointer(cap, CTX_NAME)); }
@@ -82,22 +82,52 @@ static int get_doubles(PyObject *o, Py_buffer *v, Py_ssize_t n, int writable, co
     return 0;
 }
 
-/* the common part of fk / ik: (ctx, input, guess, out[, options[, keep]]); options: an
- * address, 0 for the context's; keep: None, or a buffer of nq doubles that a converged
- * solution is copied into as well (left alone by a failed solve) */
+/* copy n float64 values from a buffer of one or two dimensions, any strides (an IK target:
+ * a row of a matrix, a block of a pose), into dst; else a Python error */
+static int copy_doubles(PyObject *o, double *dst, Py_ssize_t n, const char *name)
+{
+    Py_buffer v;
+    if (PyObject_GetBuffer(o, &v, PyBUF_STRIDES | PyBUF_FORMAT) < 0)
+        return -1;
+    const char *f = v.format;
+    int ok = v.itemsize == sizeof(double) && v.len == n * (Py_ssize_t)sizeof(double) &&
+             f != NULL && (strcmp(f, "d") == 0 || strcmp(f, "<d") == 0 || strcmp(f, "=d") == 0) &&
+             (v.ndim == 1 || v.ndim == 2);
+    if (ok) {
+        const char *base = v.buf;
+        Py_ssize_t rows = v.ndim == 2 ? v.shape[0] : 1, cols = v.shape[v.ndim - 1];
+        Py_ssize_t rs = v.ndim == 2 ? v.strides[0] : 0, cs = v.strides[v.ndim - 1];
+        for (Py_ssize_t i = 0; i < rows; ++i)
+            for (Py_ssize_t j = 0; j < cols; ++j)
+                memcpy(dst + i * cols + j, base + i * rs + j * cs, sizeof(double));
+    }
+    PyBuffer_Release(&v);
+    if (!ok)
+        PyErr_Format(PyExc_ValueError, "%s: %zd float64 values expected", name, n);
+    return ok ? 0 : -1;
+}
+
+/* the common part of fk / ik. fk: (ctx, qa, guess, out[, options[, keep]]); ik: (ctx,
+ * position, rotation, guess, out[, options[, keep]]), position (3) / rotation (3 x 3,
+ * any strides) None or copied into the context's task (its kind, joint and frame are set
+ * by the caller). options: an address, 0 for the context's; keep: None, or a buffer of nq
+ * doubles that a converged solution is copied into as well (left alone by a failed
+ * solve). */
 static PyObject *solve(PyObject *const *args, Py_ssize_t nargs, int fk)
 {
-    if (nargs < 4 || nargs > 6) {
-        PyErr_SetString(PyExc_TypeError,
-                        "takes (context, input, guess, out[, options[, keep]])");
+    int o = fk ? 0 : 1; /* ik has one argument more before the guess */
+    if (nargs < 4 + o || nargs > 6 + o) {
+        PyErr_SetString(PyExc_TypeError, fk ? "takes (context, qa, guess, out[, options[, keep]])"
+                                            : "takes (context, position, rotation, guess, out"
+                                              "[, options[, keep]])");
         return NULL;
     }
     ctx *c = PyCapsule_GetPointer(args[0], CTX_NAME);
     if (c == NULL)
         return NULL;
     const pmc_options *opt = c->opt;
-    if (nargs >= 5) {
-        void *p = PyLong_AsVoidPtr(args[4]);
+    if (nargs >= 5 + o) {
+        void *p = PyLong_AsVoidPtr(args[4 + o]);
         if (p == NULL && PyErr_Occurred())
             return NULL;
         if (p != NULL)
@@ -105,18 +135,28 @@ static PyObject *solve(PyObject *const *args, Py_ssize_t nargs, int fk)
     }
     const pmc_model *m = c->m;
     Py_buffer in = {0}, guess, out, keep = {0};
-    int with_in = fk, with_keep = nargs == 6 && args[5] != Py_None;
-    if (with_in && get_doubles(args[1], &in, m->nactuated, 0, "actuated values") < 0)
-        return NULL;
-    if (get_doubles(args[2], &guess, m->nq, 0, "guess") < 0)
+    int with_keep = nargs == 6 + o && args[5 + o] != Py_None;
+    if (fk) {
+        if (get_doubles(args[1], &in, m->nactuated, 0, "actuated values") < 0)
+            return NULL;
+    } else {
+        for (int k = 0; k < 2; ++k) { /* position, rotation: into the task */
+            if (args[1 + k] == Py_None)
+                continue;
+            if (copy_doubles(args[1 + k], k ? c->task->rotation : c->task->position, k ? 9 : 3,
+                             k ? "rotation" : "position") < 0)
+                return NULL;
+        }
+    }
+    if (get_doubles(args[2 + o], &guess, m->nq, 0, "guess") < 0)
         goto fail_in;
-    if (get_doubles(args[3], &out, m->nq, 1, "out") < 0)
+    if (get_doubles(args[3 + o], &out, m->nq, 1, "out") < 0)
         goto fail_guess;
-    if (out.buf == guess.buf || (with_in && out.buf == in.buf)) {
+    if (out.buf == guess.buf || (fk && out.buf == in.buf)) {
         PyErr_SetString(PyExc_ValueError, "out must not be an input");
         goto fail_out;
     }
-    if (with_keep && get_doubles(args[5], &keep, m->nq, 1, "keep") < 0)
+    if (with_keep && get_doubles(args[5 + o], &keep, m->nq, 1, "keep") < 0)
         goto fail_out;
     int status = fk ? pmc_fk(m, in.buf, guess.buf, opt, c->work, c->iwork, out.buf, c->rep)
                     : pmc_ik(m, c->task, guess.buf, opt, c->work, c->iwork, out.buf, c->rep);
@@ -127,7 +167,7 @@ static PyObject *solve(PyObject *const *args, Py_ssize_t nargs, int fk)
     }
     PyBuffer_Release(&out);
     PyBuffer_Release(&guess);
-    if (with_in)
+    if (fk)
         PyBuffer_Release(&in);
     return PyLong_FromLong(status);
 fail_out:
@@ -135,7 +175,7 @@ fail_out:
 fail_guess:
     PyBuffer_Release(&guess);
 fail_in:
-    if (with_in)
+    if (fk)
         PyBuffer_Release(&in);
     return NULL;
 }
@@ -147,7 +187,8 @@ static PyObject *fk(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return solve(args, nargs, 1);
 }
 
-/* ik(ctx, None, guess, out[, options[, keep]]) -> status: pmc_ik of the context's task */
+/* ik(ctx, position, rotation, guess, out[, options[, keep]]) -> status: pmc_ik of the
+ * context's task into out */
 static PyObject *ik(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
@@ -161,8 +202,8 @@ static PyMethodDef pmc_methods[] = {
      "fk(context, qa, guess, out[, options[, keep]]) -> status of pmc_fk, q into out "
      "(and into keep where it converged)"},
     {"ik", (PyCFunction)(void (*)(void))ik, METH_FASTCALL,
-     "ik(context, None, guess, out[, options[, keep]]) -> status of pmc_ik of the "
-     "context's task"},
+     "ik(context, position, rotation, guess, out[, options[, keep]]) -> status of pmc_ik of "
+     "the context's task (position, rotation: None or copied into it)"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef pmc_module = {

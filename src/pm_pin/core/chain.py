@@ -231,8 +231,6 @@ class CoreChain:
         ds = ctypes.sizeof(_dbl)
         task_doubles = np.frombuffer(self._task, dtype=np.float64, count=ctypes.sizeof(_Task) // ds)
         self._task_frame = task_doubles[_Task.frame.offset // ds :][:12]
-        self._task_pos = task_doubles[_Task.position.offset // ds :][:3]
-        self._task_rot = task_doubles[_Task.rotation.offset // ds :][:9].reshape(3, 3)
         ext = module()
         self._ctx = ext.context(
             self._mp, ctypes.addressof(self._opt), self._wp, self._iwp,
@@ -404,14 +402,6 @@ class CoreChain:
         opt = self._options(tol, max_iter, keep_mode, check_rotation)
         return ctypes.addressof(opt)
 
-    def _load(self, buf: FloatArray, value: ArrayLike, name: str) -> None:
-        """Copy ``value`` into ``buf`` (same shape, else InvalidArgument)."""
-        if type(value) is not np.ndarray or value.shape != buf.shape:
-            value = np.asarray(value, dtype=np.float64)
-            if value.shape != buf.shape:
-                raise InvalidArgument(name, f"must have shape {buf.shape}, got {value.shape}")
-        np.copyto(buf, value)
-
     def _checked(self, value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
         """``value`` as a C-contiguous float64 array of ``shape``, else InvalidArgument."""
         arr = np.ascontiguousarray(value, dtype=np.float64)
@@ -466,7 +456,7 @@ class CoreChain:
         """
         if not (type(qa) is np.ndarray and qa.dtype == np.float64 and qa.shape == self._qa_shape):
             qa = self._checked(qa, self._qa_shape, "actuated values")
-        status = self._run(self._cfk, qa, self._checked_guess(guess), tol, max_iter, keep_mode)
+        status = self._run(self._cfk, (qa,), self._checked_guess(guess), tol, max_iter, keep_mode)
         if status:
             self._raise("compiled closed-loop FK", self._rep, tol)
         return self._q_out
@@ -489,7 +479,7 @@ class CoreChain:
         The chain engine's fast path (:meth:`pm_pin.chain.model.ChainModel.fk`). ``keep``:
         a C-contiguous float64 (nq,) array the solution is copied into as well where the
         solve converges (untouched otherwise)."""
-        return self._run(self._cfk, qa, guess, tol, max_iter, keep_mode, True, keep)
+        return self._run(self._cfk, (qa,), guess, tol, max_iter, keep_mode, True, keep)
 
     def solve_ik(
         self,
@@ -508,13 +498,15 @@ class CoreChain:
         (or None), ``guess`` (nq,); a bad shape or frame raises InvalidArgument; a target
         that is not finite, or (``check_rotation``) a rotation that fails
         pm_pin.validate's rotation check, is BAD_INPUT; ``keep`` as :meth:`solve_fk`'s."""
-        self._make_task(self._task, frame, position, rotation)
-        return self._run(self._cik, None, guess, tol, max_iter, keep_mode, check_rotation, keep)
+        self._set_task(frame, position, rotation)
+        return self._run(
+            self._cik, (position, rotation), guess, tol, max_iter, keep_mode, check_rotation, keep
+        )
 
     def _run(
         self,
         fn: Any,
-        qa: FloatArray | None,
+        inputs: tuple[Any, ...],
         guess: FloatArray,
         tol: float,
         max_iter: int,
@@ -522,22 +514,25 @@ class CoreChain:
         check_rotation: bool = True,
         keep: FloatArray | None = None,
     ) -> int:
-        """One solve through the fast entry point ``fn`` into a new :attr:`q_out` (and
-        ``keep``, where it converges)."""
+        """One solve through the fast entry point ``fn`` (inputs: (qa,) for FK, (position,
+        rotation) for IK) into a new :attr:`q_out` (and ``keep``, where it converges)."""
         out = np.empty(self.nq)
         self._q_out = out
         default = tol == DEFAULT_TOL and max_iter == 50 and keep_mode is True and check_rotation
         opt = 0 if default else self._options_addr(tol, max_iter, keep_mode, check_rotation)
         try:
             if keep is not None:
-                return int(fn(self._ctx, qa, guess, out, opt, keep))
+                return int(fn(self._ctx, *inputs, guess, out, opt, keep))
             if default:
-                return int(fn(self._ctx, qa, guess, out))
-            return int(fn(self._ctx, qa, guess, out, opt))
+                return int(fn(self._ctx, *inputs, guess, out))
+            return int(fn(self._ctx, *inputs, guess, out, opt))
         except (BufferError, ValueError, TypeError):  # not C-contiguous float64: copies
-            qa = None if qa is None else np.ascontiguousarray(qa, dtype=np.float64)
+            if len(inputs) == 2:
+                inputs = self._targets(*inputs, copy=True)
+            else:
+                inputs = (np.ascontiguousarray(inputs[0], dtype=np.float64),)
             guess = np.ascontiguousarray(guess, dtype=np.float64)
-            return int(fn(self._ctx, qa, guess, out, opt, keep))
+            return int(fn(self._ctx, *inputs, guess, out, opt, keep))
 
     @property
     def q_out(self) -> FloatArray:
@@ -551,41 +546,35 @@ class CoreChain:
         track_why, track_t (pmc.h's pmc_report)."""
         return self._rep
 
-    def _make_task(
+    def _set_task(
         self,
-        task: _Task,
         frame: str | tuple[int, ArrayLike],
         position: ArrayLike | None,
         rotation: ArrayLike | None,
     ) -> None:
+        """The task's kind, joint and frame (its targets go to the fast entry point)."""
         if position is None and rotation is None:
             raise InvalidArgument("position, rotation", "give a target position, rotation or both")
         kind = _TASKS[(position is not None, rotation is not None)]
-        if task is self._task:  # the hot path: numpy views of the struct
-            key = (frame, kind) if type(frame) is str else None
-            if key is None or key != self._task_key:  # else the struct holds them already
-                joint, placement = self._frame(frame)
-                task.kind, task.joint = kind, joint
-                np.copyto(self._task_frame, placement)
-                self._task_key = key
-            if position is not None:
-                self._load(self._task_pos, position, "position")
-            if rotation is not None:
-                self._load(self._task_rot, rotation, "rotation")
-            return
-        joint, placement = self._frame(frame)
-        task.kind, task.joint = kind, joint
-        task.frame[:] = placement.tolist()
-        if position is not None:
-            p = np.asarray(position, dtype=float)
-            if p.shape != (3,):
-                raise InvalidArgument("position", f"must have shape (3,), got {p.shape}")
-            task.position[:] = p.tolist()
-        if rotation is not None:
-            R = np.asarray(rotation, dtype=float)
-            if R.shape != (3, 3):
-                raise InvalidArgument("rotation", f"must have shape (3, 3), got {R.shape}")
-            task.rotation[:] = R.ravel().tolist()
+        key = (frame, kind) if type(frame) is str else None
+        if key is None or key != self._task_key:  # else the struct holds them already
+            joint, placement = self._frame(frame)
+            task = self._task
+            task.kind, task.joint = kind, joint
+            np.copyto(self._task_frame, placement)
+            self._task_key = key
+
+    def _targets(
+        self, position: ArrayLike | None, rotation: ArrayLike | None, copy: bool = False
+    ) -> tuple[Any, Any]:
+        """The IK targets as the fast entry point takes them (any float64 array of the
+        shape; ``copy``: C-contiguous float64 copies), else InvalidArgument."""
+        p, R = position, rotation
+        if p is not None and (copy or not (type(p) is np.ndarray and p.shape == (3,))):
+            p = self._checked(p, (3,), "position")
+        if R is not None and (copy or not (type(R) is np.ndarray and R.shape == (3, 3))):
+            R = self._checked(R, (3, 3), "rotation")
+        return p, R
 
     def ik(
         self,
@@ -610,8 +599,9 @@ class CoreChain:
             InvalidArgument: a bad frame, target shape, or a target or guess not finite.
             ConvergenceError: out of reach, at a singularity, or only in another mode.
         """
-        self._make_task(self._task, frame, position, rotation)
-        status = self._run(self._cik, None, self._checked_guess(guess), tol, max_iter, keep_mode)
+        self._set_task(frame, position, rotation)
+        targets = self._targets(position, rotation)
+        status = self._run(self._cik, targets, self._checked_guess(guess), tol, max_iter, keep_mode)
         if status:
             name = frame if isinstance(frame, str) else f"on joint {frame[0]}"
             self._raise(f"compiled closed-loop IK of frame {name!r}", self._rep, tol)
