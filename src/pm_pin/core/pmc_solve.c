@@ -163,24 +163,92 @@ static void gather(ws *w)
     }
 }
 
-/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) (into out, default F) */
+/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) (into out, default F). Each entry is
+ * the sum of its products in the order of the shared index, the products of a zero left
+ * out (adding them would not change the sum: it starts at +0 and is never -0): an outer
+ * product per row (tall) or column (wide) of A, over its nonzero entries (listed in
+ * w->piv2, free while a step operator is made). */
 static void gram_into(ws *w, int tall, double lam, double *F)
 {
-    int m = w->nsel, n = w->nfree, k = tall ? n : m;
+    int m = w->nsel, n = w->nfree, k = tall ? n : m, *nz = w->piv2;
     const double *A = w->A;
     for (int i = 0; i < k; ++i)
-        for (int j = 0; j <= i; ++j) {
-            double s = 0.0;
-            if (tall)
-                for (int r = 0; r < m; ++r)
-                    s += A[r * n + i] * A[r * n + j];
-            else
-                for (int r = 0; r < n; ++r)
-                    s += A[i * n + r] * A[j * n + r];
-            if (i == j)
-                s += lam;
-            F[i * k + j] = F[j * k + i] = s;
+        for (int j = 0; j <= i; ++j)
+            F[i * k + j] = 0.0;
+    for (int r = 0, len = tall ? m : n; r < len; ++r) {
+        int cnt = 0; /* the nonzero entries of row r (tall) or column r (wide) of A */
+        for (int i = 0; i < k; ++i)
+            if ((tall ? A[r * n + i] : A[i * n + r]) != 0.0)
+                nz[cnt++] = i;
+        for (int a = 0; a < cnt; ++a) {
+            int i = nz[a];
+            double ai = tall ? A[r * n + i] : A[i * n + r];
+            for (int b = 0; b <= a; ++b) {
+                int j = nz[b];
+                F[i * k + j] += ai * (tall ? A[r * n + j] : A[j * n + r]);
+            }
         }
+    }
+    for (int i = 0; i < k; ++i) {
+        F[i * k + i] += lam;
+        for (int j = 0; j < i; ++j)
+            F[j * k + i] = F[i * k + j];
+    }
+}
+
+/* pmc_pchol_factor (the same pivots, rank and factor L in the lower triangle, which is all
+ * pmc_pchol_solve reads) on the lower triangle only: the symmetric swap of k and p moves
+ * the lower entries that the full swap would put there, and no upper mirror is kept. */
+static int pchol_lower(int n, double *S, int *perm, double rtol)
+{
+    double dmax = 0.0;
+    for (int i = 0; i < n; ++i) {
+        perm[i] = i;
+        if (S[i * n + i] > dmax)
+            dmax = S[i * n + i];
+    }
+    if (!isfinite(dmax))
+        return 0;
+    double cut = rtol * dmax, t;
+    for (int k = 0; k < n; ++k) {
+        int p = k;
+        for (int i = k + 1; i < n; ++i)
+            if (S[i * n + i] > S[p * n + p])
+                p = i;
+        if (!(S[p * n + p] > cut))
+            return k;
+        if (p != k) { /* k < p; entries (i, j), i >= j */
+            for (int j = 0; j < k; ++j) {
+                t = S[k * n + j];
+                S[k * n + j] = S[p * n + j];
+                S[p * n + j] = t;
+            }
+            t = S[k * n + k];
+            S[k * n + k] = S[p * n + p];
+            S[p * n + p] = t;
+            for (int i = k + 1; i < p; ++i) {
+                t = S[i * n + k];
+                S[i * n + k] = S[p * n + i];
+                S[p * n + i] = t;
+            }
+            for (int i = p + 1; i < n; ++i) {
+                t = S[i * n + k];
+                S[i * n + k] = S[i * n + p];
+                S[i * n + p] = t;
+            }
+            int ti = perm[k];
+            perm[k] = perm[p];
+            perm[p] = ti;
+        }
+        double d = sqrt(S[k * n + k]);
+        S[k * n + k] = d;
+        for (int i = k + 1; i < n; ++i)
+            S[i * n + k] /= d;
+        for (int j = k + 1; j < n; ++j)
+            for (int i = j; i < n; ++i)
+                S[i * n + j] -= S[i * n + k] * S[j * n + k];
+    }
+    return n;
 }
 
 static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
@@ -273,8 +341,8 @@ static int factor(ws *w)
         }
     }
     if (w->op == OP_LS) { /* singular: rank-revealing factors of both Gram matrices */
-        w->rank = pmc_pchol_factor(n, w->F, w->piv, PMC_PCHOL_RTOL);
-        w->rank2 = pmc_pchol_factor(m, w->F2, w->piv2, PMC_PCHOL_RTOL);
+        w->rank = pchol_lower(n, w->F, w->piv, PMC_PCHOL_RTOL);
+        w->rank2 = pchol_lower(m, w->F2, w->piv2, PMC_PCHOL_RTOL);
     }
     return sign;
 }
