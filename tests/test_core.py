@@ -457,6 +457,24 @@ def test_the_fast_entry_points_check_their_buffers_and_return_new_arrays() -> No
         ext.fk(object(), qa, cm.q_home, out)  # not a context
 
 
+def test_a_guess_that_solves_is_returned_in_its_own_working_mode() -> None:
+    """A solve from a solution takes no step: q is the guess, bit for bit, and its mode
+    (certified: the system is the guess's) is reported as the guess's, for FK and IK
+    (the Stewart platform: both systems square, both with a sign)."""
+    cm, cc = chain("own/stewart"), core("own/stewart")
+    qa = cm.actuated(cm.q_home) + _step(cm)
+    q1 = cc.fk(qa, cm.q_home)
+    assert cc.solve_fk(cm.actuated(q1), q1) == 0 and cc.report.iterations == 0
+    assert cc.q_out.tobytes() == q1.tobytes()
+    assert cc.report.mode == cc.report.mode_guess != 0
+    frame = _ik_frame(cm)
+    M = cc.frame_placement(q1, frame)
+    q2 = cc.ik(frame, M[:3, 3], M[:3, :3], cm.q_home)
+    assert cc.solve_ik(frame, M[:3, 3], M[:3, :3], q2) == 0 and cc.report.iterations == 0
+    assert cc.q_out.tobytes() == q2.tobytes()
+    assert cc.report.mode == cc.report.mode_guess != 0
+
+
 # ------------------------------------------------------------- plain C, no Python
 PLAIN_C_MAIN = r"""
 #include <stdio.h>

@@ -198,8 +198,9 @@ static void gram_into(ws *w, int tall, double lam, double *F)
 
 /* pmc_pchol_factor (the same pivots, rank and factor L in the lower triangle, which is all
  * pmc_pchol_solve reads) on the lower triangle only: the symmetric swap of k and p moves
- * the lower entries that the full swap would put there, and no upper mirror is kept. */
-static int pchol_lower(int n, double *S, int *perm, double rtol)
+ * the lower entries that the full swap would put there, and no upper mirror is kept
+ * (col: n doubles of scratch, the pivot column). */
+static int pchol_lower(int n, double *S, int *perm, double rtol, double *col)
 {
     double dmax = 0.0;
     for (int i = 0; i < n; ++i) {
@@ -243,10 +244,12 @@ static int pchol_lower(int n, double *S, int *perm, double rtol)
         double d = sqrt(S[k * n + k]);
         S[k * n + k] = d;
         for (int i = k + 1; i < n; ++i)
-            S[i * n + k] /= d;
-        for (int j = k + 1; j < n; ++j)
-            for (int i = j; i < n; ++i)
-                S[i * n + j] -= S[i * n + k] * S[j * n + k];
+            col[i] = S[i * n + k] /= d;
+        for (int i = k + 1; i < n; ++i) { /* row by row: the same single update per entry */
+            double *si = S + (size_t)i * n, f = col[i];
+            for (int j = k + 1; j <= i; ++j)
+                si[j] -= f * col[j];
+        }
     }
     return n;
 }
@@ -256,8 +259,11 @@ static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
 /* pmc_lu_factor (the same pivots, sign, factors and singularity test), with each
  * elimination restricted to the nonzero entries of the pivot row (listed in cols, n ints):
  * the square systems of closed chains are sparse (a leg's rows see its own joints), and
- * an update by a zero entry leaves the entry as it is */
-static int lu_factor_sparse(int n, double *A, int *piv, int *sign, double rtol, int *cols)
+ * an update by a zero entry leaves the entry as it is. stop: return at the first pivot
+ * found singular (the factors and sign are then unfinished: for callers that discard
+ * them, as a Gram matrix's step operator does). */
+static int lu_factor_sparse(int n, double *A, int *piv, int *sign, double rtol, int *cols,
+                            int stop)
 {
     int s = 1, singular = 0;
     double amax = 0.0;
@@ -283,8 +289,13 @@ static int lu_factor_sparse(int n, double *A, int *piv, int *sign, double rtol, 
             *sign = 0;
             return 1;
         }
-        if (!(best > rtol * amax))
+        if (!(best > rtol * amax)) {
             singular = 1;
+            if (stop) {
+                *sign = 0;
+                return 1;
+            }
+        }
         if (p != k) {
             s = -s;
             for (int j = 0; j < n; ++j) {
@@ -319,7 +330,7 @@ static int factor(ws *w)
     int m = w->nsel, n = w->nfree, sign = 0;
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-        w->op = lu_factor_sparse(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2) ? OP_LS
+        w->op = lu_factor_sparse(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2, 0) ? OP_LS
                                                                                 : OP_SQUARE;
         if (w->op == OP_LS) {
             gram_into(w, 1, 0.0, w->F);
@@ -329,8 +340,8 @@ static int factor(ws *w)
         int s, k = m > n ? n : m;
         gram_into(w, m > n, 0.0, w->F2);
         memcpy(w->F, w->F2, (size_t)k * k * sizeof(double));
-        w->op = pmc_lu_factor(k, w->F, w->piv, &s, PMC_GRAM_RTOL) ? OP_LS
-                                                                   : (m > n ? OP_TALL : OP_WIDE);
+        int singular = lu_factor_sparse(k, w->F, w->piv, &s, PMC_GRAM_RTOL, w->piv2, 1);
+        w->op = singular ? OP_LS : (m > n ? OP_TALL : OP_WIDE);
         if (w->op == OP_LS) { /* F = A^T A, F2 = A A^T: the one made, then the other */
             if (m > n) {
                 memcpy(w->F, w->F2, (size_t)n * n * sizeof(double));
@@ -341,8 +352,8 @@ static int factor(ws *w)
         }
     }
     if (w->op == OP_LS) { /* singular: rank-revealing factors of both Gram matrices */
-        w->rank = pchol_lower(n, w->F, w->piv, PMC_PCHOL_RTOL);
-        w->rank2 = pchol_lower(m, w->F2, w->piv2, PMC_PCHOL_RTOL);
+        w->rank = pchol_lower(n, w->F, w->piv, PMC_PCHOL_RTOL, w->pw);
+        w->rank2 = pchol_lower(m, w->F2, w->piv2, PMC_PCHOL_RTOL, w->pw);
     }
     return sign;
 }
@@ -448,6 +459,16 @@ static int mode_at(ws *w, const double *q, int fwd)
     eval_fwd(w, q, w->ctry, 1, fwd);
     gather(w);
     return factor(w);
+}
+
+/* The working mode at a solution q of a solve from w->q0 whose mode there is ref: where q
+ * is w->q0 itself, bit for bit (Newton took no step: the guess solves it), its system is
+ * the guess's and so is its mode; elsewhere mode_at. */
+static int mode_at_solution(ws *w, const double *q, int ref)
+{
+    if (memcmp(q, w->q0, (size_t)w->m->nq * sizeof(double)) == 0)
+        return ref;
+    return mode_at(w, q, 0);
 }
 
 /* Newton on the free coordinates of q (in place). Returns 1 when |c| <= tol.
@@ -736,7 +757,7 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
     }
     /* with the operator of the guess (a chord operator: kept while it contracts) */
     if (newton(w, q, opt->tol, opt->max_iter, keep ? 1 : 0, have_c, it0, &iters, &res)) {
-        int got = keep ? mode_at(w, q, 0) : 0;
+        int got = keep ? mode_at_solution(w, q, ref) : 0;
         if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
@@ -843,7 +864,7 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
     if (keep) /* c(q0) came with the mode */
         memcpy(w->c, w->ctry, (size_t)(m->nrows + w->ntask) * sizeof(double));
     if (newton(w, q, opt->tol, opt->max_iter, keep ? 2 : 0, keep, 0, &iters, &res)) {
-        int got = keep ? mode_at(w, q, 0) : 0;
+        int got = keep ? mode_at_solution(w, q, ref) : 0;
         if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
