@@ -163,27 +163,166 @@ static void gather(ws *w)
     }
 }
 
-/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) (into out, default F) */
+/* F = A^T A + lam I (n x n) or A A^T + lam I (m x m) (into out, default F). Each entry is
+ * the sum of its products in the order of the shared index, the products of a zero left
+ * out (adding them would not change the sum: it starts at +0 and is never -0): an outer
+ * product per row (tall) or column (wide) of A, over its nonzero entries (listed in
+ * w->piv2, free while a step operator is made). */
 static void gram_into(ws *w, int tall, double lam, double *F)
 {
-    int m = w->nsel, n = w->nfree, k = tall ? n : m;
+    int m = w->nsel, n = w->nfree, k = tall ? n : m, *nz = w->piv2;
     const double *A = w->A;
     for (int i = 0; i < k; ++i)
-        for (int j = 0; j <= i; ++j) {
-            double s = 0.0;
-            if (tall)
-                for (int r = 0; r < m; ++r)
-                    s += A[r * n + i] * A[r * n + j];
-            else
-                for (int r = 0; r < n; ++r)
-                    s += A[i * n + r] * A[j * n + r];
-            if (i == j)
-                s += lam;
-            F[i * k + j] = F[j * k + i] = s;
+        for (int j = 0; j <= i; ++j)
+            F[i * k + j] = 0.0;
+    for (int r = 0, len = tall ? m : n; r < len; ++r) {
+        int cnt = 0; /* the nonzero entries of row r (tall) or column r (wide) of A */
+        for (int i = 0; i < k; ++i)
+            if ((tall ? A[r * n + i] : A[i * n + r]) != 0.0)
+                nz[cnt++] = i;
+        for (int a = 0; a < cnt; ++a) {
+            int i = nz[a];
+            double ai = tall ? A[r * n + i] : A[i * n + r];
+            for (int b = 0; b <= a; ++b) {
+                int j = nz[b];
+                F[i * k + j] += ai * (tall ? A[r * n + j] : A[j * n + r]);
+            }
         }
+    }
+    for (int i = 0; i < k; ++i) {
+        F[i * k + i] += lam;
+        for (int j = 0; j < i; ++j)
+            F[j * k + i] = F[i * k + j];
+    }
+}
+
+/* pmc_pchol_factor (the same pivots, rank and factor L in the lower triangle, which is all
+ * pmc_pchol_solve reads) on the lower triangle only: the symmetric swap of k and p moves
+ * the lower entries that the full swap would put there, and no upper mirror is kept
+ * (col: n doubles of scratch, the pivot column). */
+static int pchol_lower(int n, double *S, int *perm, double rtol, double *col)
+{
+    double dmax = 0.0;
+    for (int i = 0; i < n; ++i) {
+        perm[i] = i;
+        if (S[i * n + i] > dmax)
+            dmax = S[i * n + i];
+    }
+    if (!isfinite(dmax))
+        return 0;
+    double cut = rtol * dmax, t;
+    for (int k = 0; k < n; ++k) {
+        int p = k;
+        for (int i = k + 1; i < n; ++i)
+            if (S[i * n + i] > S[p * n + p])
+                p = i;
+        if (!(S[p * n + p] > cut))
+            return k;
+        if (p != k) { /* k < p; entries (i, j), i >= j */
+            for (int j = 0; j < k; ++j) {
+                t = S[k * n + j];
+                S[k * n + j] = S[p * n + j];
+                S[p * n + j] = t;
+            }
+            t = S[k * n + k];
+            S[k * n + k] = S[p * n + p];
+            S[p * n + p] = t;
+            for (int i = k + 1; i < p; ++i) {
+                t = S[i * n + k];
+                S[i * n + k] = S[p * n + i];
+                S[p * n + i] = t;
+            }
+            for (int i = p + 1; i < n; ++i) {
+                t = S[i * n + k];
+                S[i * n + k] = S[i * n + p];
+                S[i * n + p] = t;
+            }
+            int ti = perm[k];
+            perm[k] = perm[p];
+            perm[p] = ti;
+        }
+        double d = sqrt(S[k * n + k]);
+        S[k * n + k] = d;
+        for (int i = k + 1; i < n; ++i)
+            col[i] = S[i * n + k] /= d;
+        for (int i = k + 1; i < n; ++i) { /* row by row: the same single update per entry */
+            double *si = S + (size_t)i * n, f = col[i];
+            for (int j = k + 1; j <= i; ++j)
+                si[j] -= f * col[j];
+        }
+    }
+    return n;
 }
 
 static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
+
+/* pmc_lu_factor (the same pivots, sign, factors and singularity test), with each
+ * elimination restricted to the nonzero entries of the pivot row (listed in cols, n ints):
+ * the square systems of closed chains are sparse (a leg's rows see its own joints), and
+ * an update by a zero entry leaves the entry as it is. stop: return at the first pivot
+ * found singular (the factors and sign are then unfinished: for callers that discard
+ * them, as a Gram matrix's step operator does). */
+static int lu_factor_sparse(int n, double *A, int *piv, int *sign, double rtol, int *cols,
+                            int stop)
+{
+    int s = 1, singular = 0;
+    double amax = 0.0;
+    for (int i = 0; i < n * n; ++i)
+        if (fabs(A[i]) > amax)
+            amax = fabs(A[i]);
+    if (!isfinite(amax)) {
+        *sign = 0;
+        return 1;
+    }
+    for (int k = 0; k < n; ++k) {
+        int p = k;
+        double best = fabs(A[k * n + k]);
+        for (int i = k + 1; i < n; ++i) {
+            double v = fabs(A[i * n + k]);
+            if (v > best) {
+                best = v;
+                p = i;
+            }
+        }
+        piv[k] = p;
+        if (!(best > 0.0)) {
+            *sign = 0;
+            return 1;
+        }
+        if (!(best > rtol * amax)) {
+            singular = 1;
+            if (stop) {
+                *sign = 0;
+                return 1;
+            }
+        }
+        if (p != k) {
+            s = -s;
+            for (int j = 0; j < n; ++j) {
+                double t = A[k * n + j];
+                A[k * n + j] = A[p * n + j];
+                A[p * n + j] = t;
+            }
+        }
+        double d = A[k * n + k];
+        if (d < 0.0)
+            s = -s;
+        const double *rk = A + (size_t)k * n;
+        int nc = 0;
+        for (int j = k + 1; j < n; ++j)
+            if (rk[j] != 0.0)
+                cols[nc++] = j;
+        for (int i = k + 1; i < n; ++i) {
+            double *ri = A + (size_t)i * n, f = ri[k] / d;
+            ri[k] = f;
+            if (f != 0.0)
+                for (int c = 0; c < nc; ++c)
+                    ri[cols[c]] -= f * rk[cols[c]];
+        }
+    }
+    *sign = s;
+    return singular;
+}
 
 /* Factor the step operator of A; returns the sign of det A when square (else 0). */
 static int factor(ws *w)
@@ -191,19 +330,30 @@ static int factor(ws *w)
     int m = w->nsel, n = w->nfree, sign = 0;
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-        w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL) ? OP_LS : OP_SQUARE;
-    } else {
-        gram(w, m > n, 0.0);
-        int s;
-        w->op = pmc_lu_factor(m > n ? n : m, w->F, w->piv, &s, PMC_GRAM_RTOL)
-                    ? OP_LS
-                    : (m > n ? OP_TALL : OP_WIDE);
+        w->op = lu_factor_sparse(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2, 0) ? OP_LS
+                                                                                : OP_SQUARE;
+        if (w->op == OP_LS) {
+            gram_into(w, 1, 0.0, w->F);
+            gram_into(w, 0, 0.0, w->F2);
+        }
+    } else { /* the Gram matrix in F2 as well: one of the two OP_LS needs */
+        int s, k = m > n ? n : m;
+        gram_into(w, m > n, 0.0, w->F2);
+        memcpy(w->F, w->F2, (size_t)k * k * sizeof(double));
+        int singular = lu_factor_sparse(k, w->F, w->piv, &s, PMC_GRAM_RTOL, w->piv2, 1);
+        w->op = singular ? OP_LS : (m > n ? OP_TALL : OP_WIDE);
+        if (w->op == OP_LS) { /* F = A^T A, F2 = A A^T: the one made, then the other */
+            if (m > n) {
+                memcpy(w->F, w->F2, (size_t)n * n * sizeof(double));
+                gram_into(w, 0, 0.0, w->F2);
+            } else {
+                gram_into(w, 1, 0.0, w->F);
+            }
+        }
     }
     if (w->op == OP_LS) { /* singular: rank-revealing factors of both Gram matrices */
-        gram_into(w, 1, 0.0, w->F);
-        gram_into(w, 0, 0.0, w->F2);
-        w->rank = pmc_pchol_factor(n, w->F, w->piv, PMC_PCHOL_RTOL);
-        w->rank2 = pmc_pchol_factor(m, w->F2, w->piv2, PMC_PCHOL_RTOL);
+        w->rank = pchol_lower(n, w->F, w->piv, PMC_PCHOL_RTOL, w->pw);
+        w->rank2 = pchol_lower(m, w->F2, w->piv2, PMC_PCHOL_RTOL, w->pw);
     }
     return sign;
 }
@@ -311,6 +461,16 @@ static int mode_at(ws *w, const double *q, int fwd)
     return factor(w);
 }
 
+/* The working mode at a solution q of a solve from w->q0 whose mode there is ref: where q
+ * is w->q0 itself, bit for bit (Newton took no step: the guess solves it), its system is
+ * the guess's and so is its mode; elsewhere mode_at. */
+static int mode_at_solution(ws *w, const double *q, int ref)
+{
+    if (memcmp(q, w->q0, (size_t)w->m->nq * sizeof(double)) == 0)
+        return ref;
+    return mode_at(w, q, 0);
+}
+
 /* Newton on the free coordinates of q (in place). Returns 1 when |c| <= tol.
  * given: 0, or the operator factored by mode_at is ready: 1 made at another point (a
  * chord operator), 2 made at q itself. have_c: w->c already holds c(q) (it0 steps were
@@ -346,8 +506,8 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int hav
         int ok;
         if (lam == 0.0) {
             if (!have_op) {
-                if (!g_here) {
-                    eval(w, q, w->c, 1);
+                if (!g_here) { /* the placements are of q unless a trial was rejected */
+                    eval_fwd(w, q, w->c, 1, stale);
                     stale = 0;
                 }
                 gather(w);
@@ -357,7 +517,7 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int hav
             ok = op_step(w, w->c, dq);
         } else {
             if (!g_here) {
-                eval(w, q, w->c, 1);
+                eval_fwd(w, q, w->c, 1, stale);
                 g_here = 1;
                 stale = 0;
             }
@@ -597,7 +757,7 @@ static int fk_one(ws *w, const double *qa, const double *guess, const pmc_option
     }
     /* with the operator of the guess (a chord operator: kept while it contracts) */
     if (newton(w, q, opt->tol, opt->max_iter, keep ? 1 : 0, have_c, it0, &iters, &res)) {
-        int got = keep ? mode_at(w, q, 0) : 0;
+        int got = keep ? mode_at_solution(w, q, ref) : 0;
         if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
@@ -704,7 +864,7 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
     if (keep) /* c(q0) came with the mode */
         memcpy(w->c, w->ctry, (size_t)(m->nrows + w->ntask) * sizeof(double));
     if (newton(w, q, opt->tol, opt->max_iter, keep ? 2 : 0, keep, 0, &iters, &res)) {
-        int got = keep ? mode_at(w, q, 0) : 0;
+        int got = keep ? mode_at_solution(w, q, ref) : 0;
         if (!keep || got == ref) {
             rep->iterations = iters;
             rep->residual = res;
