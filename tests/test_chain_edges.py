@@ -15,17 +15,39 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from pm_pin.chain import ChainModel
+from pm_pin.core import available as core_available
 from pm_pin.errors import ConvergenceError, DescriptionError, InvalidArgument
 
 L = 0.1  # crank length [m]
 D = 0.15  # half the ground (and coupler) length [m]
 DATA = Path(__file__).resolve().parent / "data"
+
+#: Every test runs on each backend the chain engine has here: the compiled core and the
+#: Python engine (the reference and the fallback) must both meet each edge.
+BACKENDS = ["core", "python"] if core_available() else ["python"]
+_BACKEND = {"name": "python"}
+
+
+@pytest.fixture(scope="module", params=BACKENDS, autouse=True)
+def backend(request: pytest.FixtureRequest) -> str:
+    """The backend of every chain this module loads (``ChainModel(backend=...)``)."""
+    _BACKEND["name"] = request.param
+    return str(request.param)
+
+
+def _from_files(*args: Any, **kw: Any) -> ChainModel:
+    return ChainModel.from_files(*args, backend=_BACKEND["name"], **kw)
+
+
+def _from_strings(*args: Any, **kw: Any) -> ChainModel:
+    return ChainModel.from_strings(*args, backend=_BACKEND["name"], **kw)
 
 
 def _inertial(mass: float, inertia: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)) -> str:
@@ -82,11 +104,11 @@ name_mot: ['crank_a']
 
 
 def load(urdf: str | None = None, yml: str = YAML, **kw) -> ChainModel:
-    return ChainModel.from_strings(parallelogram() if urdf is None else urdf, yml, "pgram", **kw)
+    return _from_strings(parallelogram() if urdf is None else urdf, yml, "pgram", **kw)
 
 
 @pytest.fixture(scope="module")
-def pg() -> ChainModel:
+def pg(backend: str) -> ChainModel:
     return load()
 
 
@@ -408,7 +430,7 @@ def test_a_weld_open_by_a_turn_reports_it_in_degrees() -> None:
     spec = yaml.safe_load((folder / "robot.yaml").read_text(encoding="utf-8"))
     spec["pm_pin"]["home"]["rocker_pin"] += math.radians(2.0)
     with pytest.raises(DescriptionError) as info:
-        ChainModel.from_strings(
+        _from_strings(
             (folder / "robot.urdf").read_text(encoding="utf-8"), yaml.safe_dump(spec), "fb"
         )
     assert " m and 2 deg apart" in info.value.what
@@ -508,7 +530,7 @@ def test_the_default_baumgarte_gains_are_critical_at_a_twentieth_of_the_step_rat
     from pm_pin.chain import ChainDynamics
 
     folder = DATA / "own" / "four_bar"
-    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    cm = _from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
     dyn = ChainDynamics(cm)
     q0, f, dt, steps = cm.q_home, np.array([0.05]), 2.0**-10, 100
     omega = 2 * math.pi / (20 * dt)
@@ -630,7 +652,7 @@ def test_the_sweep_turns_a_revolute_actuator_by_its_angle(pg: ChainModel) -> Non
 # ------------------------------------------------------------------ FK without an assembly sign
 def _five_bar() -> ChainModel:
     folder = DATA / "example_parallel_robots" / "5bar_linkage"
-    return ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    return _from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
 
 
 def _distal_point(cm: ChainModel, q: np.ndarray) -> np.ndarray:
@@ -727,7 +749,7 @@ def _two_axes(
 </robot>
 """
     yml = "closed_loop: []\ntype: []\nname_mot: ['z_axis', 'x_axis']\n"
-    return ChainModel.from_strings(urdf, yml, "two_axes", meshes=False)
+    return _from_strings(urdf, yml, "two_axes", meshes=False)
 
 
 def test_a_link_of_exactly_the_massless_limit_is_a_part() -> None:
@@ -757,7 +779,7 @@ def test_the_drift_of_each_sample_is_its_most_open_closure() -> None:
     from pm_pin.chain import ChainDynamics
 
     folder = DATA / "own" / "stewart"
-    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    cm = _from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
     res = ChainDynamics(cm).simulate(
         cm.q_home, 0.02, lambda t, q, v: np.zeros(6), dt=1e-3, kp=0.0, kd=0.0
     )
@@ -805,7 +827,7 @@ def test_a_weld_counts_six_constraints() -> None:
     from pm_pin.chain import mobility_report
 
     folder = DATA / "own" / "four_bar"
-    rep = mobility_report(ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml"))
+    rep = mobility_report(_from_files(folder / "robot.urdf", folder / "robot.yaml"))
     assert (rep["parts"], rep["gruebler_dof"], rep["jacobian_dof"]) == (4, -2, 1)
 
 
@@ -817,7 +839,7 @@ def test_ik_without_the_mode_check_reaches_the_orientation_from_a_turned_guess()
     from pm_pin.rotations import exp_so3
 
     folder = DATA / "own" / "agile_eye"
-    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    cm = _from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
     fid = cm.model.getFrameId("platform_centre")
     guess = cm.ik("platform_centre", rotation=exp_so3(np.array([0.3, -0.2, 0.1])))
     for w in ([-0.2, 0.35, 0.0], [0.1, 0.1, -0.4]):
@@ -846,7 +868,7 @@ def _arm() -> ChainModel:
     <origin xyz="0 0 0.2"/></joint>
 </robot>"""
     yml = "closed_loop: []\ntype: []\nname_mot: ['yaw', 'shoulder', 'elbow']\n"
-    return ChainModel.from_strings(urdf, yml, "arm", meshes=False)
+    return _from_strings(urdf, yml, "arm", meshes=False)
 
 
 def test_ik_keeps_the_working_mode_of_its_guess() -> None:
@@ -893,7 +915,7 @@ def test_the_origin_index_reads_each_joints_position_from_the_placement_view() -
     from pm_pin.chain.points import origin_index
 
     folder = DATA / "own" / "stewart"
-    cm = ChainModel.from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
+    cm = _from_files(folder / "robot.urdf", folder / "robot.yaml", meshes=False)
     assert cm._points is not None
     q = cm.fk(np.array([0.01, -0.02, 0.015, 0.0, 0.005, -0.01]))
     cm.residual(q)  # the placements of q in data

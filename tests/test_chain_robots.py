@@ -79,10 +79,12 @@ ROBOTS = sorted(FILES)
 
 
 @cache
-def load(name: str) -> ChainModel:
+def load(name: str, backend: str = "auto") -> ChainModel:
     urdf, yml = FILES[name]
     yaml_path = DATA / yml if yml else (DATA / urdf).parent / "robot.yaml"
-    return ChainModel.from_files(DATA / urdf, yaml_path, meshes=name.startswith("own/"))
+    return ChainModel.from_files(
+        DATA / urdf, yaml_path, meshes=name.startswith("own/"), backend=backend
+    )
 
 
 def _amplitude(cm: ChainModel, k: int) -> float:
@@ -127,9 +129,10 @@ def _ik_frame(cm: ChainModel) -> str:
     return next(f.name for f in cm.model.frames if f.parentJoint == j and f.type == pin.BODY)
 
 
+@pytest.mark.parametrize("backend", ["auto", "python"])
 @pytest.mark.parametrize("name", ROBOTS)
-def test_ik_of_a_frame_pose_lands_on_the_chain(name: str) -> None:
-    cm = load(name)
+def test_ik_of_a_frame_pose_lands_on_the_chain(name: str, backend: str) -> None:
+    cm = load(name, backend)
     frame = _ik_frame(cm)
     qa = cm.actuated(cm.q_home) + (1e-4 if name in NEAR_SINGULAR else 0.02)
     q_target = cm.fk(qa)

@@ -31,14 +31,14 @@ CHAINS = {
         EPR / "5bar_linkage_iso6d/robot.yaml",
     ),
 }
-_CACHE: dict[str, ChainModel] = {}
+_CACHE: dict[tuple[str, str], ChainModel] = {}
 
 
-def _chain(name: str) -> ChainModel:
-    if name not in _CACHE:
+def _chain(name: str, backend: str = "auto") -> ChainModel:
+    if (name, backend) not in _CACHE:
         u, y = CHAINS[name]
-        _CACHE[name] = ChainModel.from_files(u, y, meshes=False)
-    return _CACHE[name]
+        _CACHE[name, backend] = ChainModel.from_files(u, y, meshes=False, backend=backend)
+    return _CACHE[name, backend]
 
 
 def _fd_jacobian(cm: ChainModel, q: np.ndarray, h: float = 1e-7) -> np.ndarray:
@@ -247,7 +247,7 @@ def test_fk_path_mode_is_det_gp_with_few_determinants(monkeypatch) -> None:
     other mode is still caught by its own determinant."""
     from pm_pin.chain import solve
 
-    cm = _chain("stewart (3d, balls)")
+    cm = _chain("stewart (3d, balls)", backend="python")  # the Python engine's certificate
     path = np.linspace(0.0, 0.02, 50)[:, None] * np.array([1.0, -1.0, 0.5, 0.2, -0.3, 0.8])
     servo = cm.servo()
     q = servo.fk(path[0])
@@ -270,7 +270,10 @@ def test_fk_path_mode_is_det_gp_with_few_determinants(monkeypatch) -> None:
     # a 5-bar (square G_p, every row independent): after a certified path in one mode, a
     # guess in the other keeps its own, its determinant computed
     five = ChainModel.from_files(
-        EPR / "5bar_linkage_iso3d/robot.urdf", EPR / "5bar_linkage_iso3d/robot.yaml", meshes=False
+        EPR / "5bar_linkage_iso3d/robot.urdf",
+        EPR / "5bar_linkage_iso3d/robot.yaml",
+        meshes=False,
+        backend="python",
     )
     home = np.array(five.q_home)
     path = five.actuated(home) + np.linspace(0.0, 0.05, 30)[:, None]
