@@ -6,7 +6,7 @@
 #include <math.h>
 #include <stddef.h>
 
-int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol)
+int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol, int *cols, int stop)
 {
     int s = 1, singular = 0;
     double amax = 0.0;
@@ -32,8 +32,13 @@ int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol)
             *sign = 0;
             return 1;
         }
-        if (!(best > rtol * amax))
+        if (!(best > rtol * amax)) {
             singular = 1;
+            if (stop) {
+                *sign = 0;
+                return 1;
+            }
+        }
         if (p != k) {
             s = -s;
             for (int j = 0; j < n; ++j) {
@@ -45,12 +50,17 @@ int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol)
         double d = A[k * n + k];
         if (d < 0.0)
             s = -s;
+        const double *rk = A + (size_t)k * n;
+        int nc = 0;
+        for (int j = k + 1; j < n; ++j)
+            if (rk[j] != 0.0)
+                cols[nc++] = j;
         for (int i = k + 1; i < n; ++i) {
-            double f = A[i * n + k] / d;
-            A[i * n + k] = f;
+            double *ri = A + (size_t)i * n, f = ri[k] / d;
+            ri[k] = f;
             if (f != 0.0)
-                for (int j = k + 1; j < n; ++j)
-                    A[i * n + j] -= f * A[k * n + j];
+                for (int c = 0; c < nc; ++c)
+                    ri[cols[c]] -= f * rk[cols[c]];
         }
     }
     *sign = s;
@@ -81,10 +91,7 @@ void pmc_lu_solve(int n, const double *LU, const int *piv, double *b)
     }
 }
 
-/* Pivoted Cholesky of the symmetric positive semi-definite n x n matrix S (lower
- * triangle used), in place: P^T S P = L L^T on the first `rank` pivots, the largest
- * remaining diagonal taken at each step, stopping when it is not above rtol * max S_ii. */
-int pmc_pchol_factor(int n, double *S, int *perm, double rtol)
+int pmc_pchol_factor(int n, double *S, int *perm, double rtol, double *col)
 {
     double dmax = 0.0;
     for (int i = 0; i < n; ++i) {
@@ -94,7 +101,7 @@ int pmc_pchol_factor(int n, double *S, int *perm, double rtol)
     }
     if (!isfinite(dmax))
         return 0;
-    double cut = rtol * dmax;
+    double cut = rtol * dmax, t;
     for (int k = 0; k < n; ++k) {
         int p = k;
         for (int i = k + 1; i < n; ++i)
@@ -102,30 +109,38 @@ int pmc_pchol_factor(int n, double *S, int *perm, double rtol)
                 p = i;
         if (!(S[p * n + p] > cut))
             return k;
-        if (p != k) { /* symmetric swap of k and p (the full rows and columns) */
-            for (int j = 0; j < n; ++j) {
-                double t = S[k * n + j];
+        if (p != k) { /* k < p; entries (i, j), i >= j */
+            for (int j = 0; j < k; ++j) {
+                t = S[k * n + j];
                 S[k * n + j] = S[p * n + j];
                 S[p * n + j] = t;
             }
-            for (int i = 0; i < n; ++i) {
-                double t = S[i * n + k];
+            t = S[k * n + k];
+            S[k * n + k] = S[p * n + p];
+            S[p * n + p] = t;
+            for (int i = k + 1; i < p; ++i) {
+                t = S[i * n + k];
+                S[i * n + k] = S[p * n + i];
+                S[p * n + i] = t;
+            }
+            for (int i = p + 1; i < n; ++i) {
+                t = S[i * n + k];
                 S[i * n + k] = S[i * n + p];
                 S[i * n + p] = t;
             }
-            int t = perm[k];
+            int ti = perm[k];
             perm[k] = perm[p];
-            perm[p] = t;
+            perm[p] = ti;
         }
         double d = sqrt(S[k * n + k]);
         S[k * n + k] = d;
         for (int i = k + 1; i < n; ++i)
-            S[i * n + k] /= d;
-        for (int j = k + 1; j < n; ++j)
-            for (int i = j; i < n; ++i) {
-                S[i * n + j] -= S[i * n + k] * S[j * n + k];
-                S[j * n + i] = S[i * n + j];
-            }
+            col[i] = S[i * n + k] /= d;
+        for (int i = k + 1; i < n; ++i) { /* row by row: the same single update per entry */
+            double *si = S + (size_t)i * n, f = col[i];
+            for (int j = k + 1; j <= i; ++j)
+                si[j] -= f * col[j];
+        }
     }
     return n;
 }

@@ -196,133 +196,7 @@ static void gram_into(ws *w, int tall, double lam, double *F)
     }
 }
 
-/* pmc_pchol_factor (the same pivots, rank and factor L in the lower triangle, which is all
- * pmc_pchol_solve reads) on the lower triangle only: the symmetric swap of k and p moves
- * the lower entries that the full swap would put there, and no upper mirror is kept
- * (col: n doubles of scratch, the pivot column). */
-static int pchol_lower(int n, double *S, int *perm, double rtol, double *col)
-{
-    double dmax = 0.0;
-    for (int i = 0; i < n; ++i) {
-        perm[i] = i;
-        if (S[i * n + i] > dmax)
-            dmax = S[i * n + i];
-    }
-    if (!isfinite(dmax))
-        return 0;
-    double cut = rtol * dmax, t;
-    for (int k = 0; k < n; ++k) {
-        int p = k;
-        for (int i = k + 1; i < n; ++i)
-            if (S[i * n + i] > S[p * n + p])
-                p = i;
-        if (!(S[p * n + p] > cut))
-            return k;
-        if (p != k) { /* k < p; entries (i, j), i >= j */
-            for (int j = 0; j < k; ++j) {
-                t = S[k * n + j];
-                S[k * n + j] = S[p * n + j];
-                S[p * n + j] = t;
-            }
-            t = S[k * n + k];
-            S[k * n + k] = S[p * n + p];
-            S[p * n + p] = t;
-            for (int i = k + 1; i < p; ++i) {
-                t = S[i * n + k];
-                S[i * n + k] = S[p * n + i];
-                S[p * n + i] = t;
-            }
-            for (int i = p + 1; i < n; ++i) {
-                t = S[i * n + k];
-                S[i * n + k] = S[i * n + p];
-                S[i * n + p] = t;
-            }
-            int ti = perm[k];
-            perm[k] = perm[p];
-            perm[p] = ti;
-        }
-        double d = sqrt(S[k * n + k]);
-        S[k * n + k] = d;
-        for (int i = k + 1; i < n; ++i)
-            col[i] = S[i * n + k] /= d;
-        for (int i = k + 1; i < n; ++i) { /* row by row: the same single update per entry */
-            double *si = S + (size_t)i * n, f = col[i];
-            for (int j = k + 1; j <= i; ++j)
-                si[j] -= f * col[j];
-        }
-    }
-    return n;
-}
-
 static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
-
-/* pmc_lu_factor (the same pivots, sign, factors and singularity test), with each
- * elimination restricted to the nonzero entries of the pivot row (listed in cols, n ints):
- * the square systems of closed chains are sparse (a leg's rows see its own joints), and
- * an update by a zero entry leaves the entry as it is. stop: return at the first pivot
- * found singular (the factors and sign are then unfinished: for callers that discard
- * them, as a Gram matrix's step operator does). */
-static int lu_factor_sparse(int n, double *A, int *piv, int *sign, double rtol, int *cols,
-                            int stop)
-{
-    int s = 1, singular = 0;
-    double amax = 0.0;
-    for (int i = 0; i < n * n; ++i)
-        if (fabs(A[i]) > amax)
-            amax = fabs(A[i]);
-    if (!isfinite(amax)) {
-        *sign = 0;
-        return 1;
-    }
-    for (int k = 0; k < n; ++k) {
-        int p = k;
-        double best = fabs(A[k * n + k]);
-        for (int i = k + 1; i < n; ++i) {
-            double v = fabs(A[i * n + k]);
-            if (v > best) {
-                best = v;
-                p = i;
-            }
-        }
-        piv[k] = p;
-        if (!(best > 0.0)) {
-            *sign = 0;
-            return 1;
-        }
-        if (!(best > rtol * amax)) {
-            singular = 1;
-            if (stop) {
-                *sign = 0;
-                return 1;
-            }
-        }
-        if (p != k) {
-            s = -s;
-            for (int j = 0; j < n; ++j) {
-                double t = A[k * n + j];
-                A[k * n + j] = A[p * n + j];
-                A[p * n + j] = t;
-            }
-        }
-        double d = A[k * n + k];
-        if (d < 0.0)
-            s = -s;
-        const double *rk = A + (size_t)k * n;
-        int nc = 0;
-        for (int j = k + 1; j < n; ++j)
-            if (rk[j] != 0.0)
-                cols[nc++] = j;
-        for (int i = k + 1; i < n; ++i) {
-            double *ri = A + (size_t)i * n, f = ri[k] / d;
-            ri[k] = f;
-            if (f != 0.0)
-                for (int c = 0; c < nc; ++c)
-                    ri[cols[c]] -= f * rk[cols[c]];
-        }
-    }
-    *sign = s;
-    return singular;
-}
 
 /* Factor the step operator of A; returns the sign of det A when square (else 0). */
 static int factor(ws *w)
@@ -330,7 +204,7 @@ static int factor(ws *w)
     int m = w->nsel, n = w->nfree, sign = 0;
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
-        w->op = lu_factor_sparse(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2, 0) ? OP_LS
+        w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2, 0) ? OP_LS
                                                                                 : OP_SQUARE;
         if (w->op == OP_LS) {
             gram_into(w, 1, 0.0, w->F);
@@ -340,7 +214,7 @@ static int factor(ws *w)
         int s, k = m > n ? n : m;
         gram_into(w, m > n, 0.0, w->F2);
         memcpy(w->F, w->F2, (size_t)k * k * sizeof(double));
-        int singular = lu_factor_sparse(k, w->F, w->piv, &s, PMC_GRAM_RTOL, w->piv2, 1);
+        int singular = pmc_lu_factor(k, w->F, w->piv, &s, PMC_GRAM_RTOL, w->piv2, 1);
         w->op = singular ? OP_LS : (m > n ? OP_TALL : OP_WIDE);
         if (w->op == OP_LS) { /* F = A^T A, F2 = A A^T: the one made, then the other */
             if (m > n) {
@@ -352,8 +226,8 @@ static int factor(ws *w)
         }
     }
     if (w->op == OP_LS) { /* singular: rank-revealing factors of both Gram matrices */
-        w->rank = pchol_lower(n, w->F, w->piv, PMC_PCHOL_RTOL, w->pw);
-        w->rank2 = pchol_lower(m, w->F2, w->piv2, PMC_PCHOL_RTOL, w->pw);
+        w->rank = pmc_pchol_factor(n, w->F, w->piv, PMC_PCHOL_RTOL, w->pw);
+        w->rank2 = pmc_pchol_factor(m, w->F2, w->piv2, PMC_PCHOL_RTOL, w->pw);
     }
     return sign;
 }
@@ -432,12 +306,12 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
                 t += w->A[i * n + j] * w->b[i];
             w->x[j] = t;
         }
-        if (pmc_lu_factor(n, w->F, w->piv, &s, 0.0))
+        if (pmc_lu_factor(n, w->F, w->piv, &s, 0.0, w->piv2, 0))
             return 0;
         pmc_lu_solve(n, w->F, w->piv, w->x);
     } else {
         gram(w, 0, lam);
-        if (pmc_lu_factor(m, w->F, w->piv, &s, 0.0))
+        if (pmc_lu_factor(m, w->F, w->piv, &s, 0.0, w->piv2, 0))
             return 0;
         pmc_lu_solve(m, w->F, w->piv, w->b);
         for (int j = 0; j < n; ++j) {
