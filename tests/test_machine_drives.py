@@ -262,3 +262,47 @@ def test_axis_scale_is_steps_per_joint_unit() -> None:
     # 200 x 16 x 5 steps per joint turn
     assert drive.scale * 2.0 * math.pi == pytest.approx(16000.0)
     assert np.isclose(float(drive.motor_speed(1.0)), 5.0)
+
+
+# ---------------------------------------------------------------- the machine on its chain
+def test_payload_sits_at_the_tool_frame_origin() -> None:
+    import pinocchio as pin
+
+    from pm_pin.chain import ChainModel
+    from pm_pin.machine.model import Machine
+
+    m = Machine.load(ROOT / "machines" / "hexapod" / "hexapod.toml")
+    bare = ChainModel.from_files(m.spec.urdf, m.spec.closures, meshes=False)
+    q = m.cm.q_home
+    M0 = pin.computeTotalMass(bare.model)
+    c0 = pin.centerOfMass(bare.model, bare.data, q)
+    c1 = pin.centerOfMass(m.cm.model, m.cm.data, q)
+    p_tool, _ = m.frame_pose(q)
+    # moments about the world origin: (M0 + m) c1 = M0 c0 + m p_tool
+    expected = (M0 * c0 + m.spec.payload * p_tool) / (M0 + m.spec.payload)
+    assert np.allclose(c1, expected, rtol=0, atol=1e-12)
+    assert (
+        np.linalg.norm(p_tool - m.cm.data.oMi[m.cm.model.frames[m._fid].parentJoint].translation)
+        > 1e-3
+    )
+
+
+def test_a_drive_of_the_wrong_kind_is_refused() -> None:
+    from dataclasses import replace
+
+    from pm_pin.chain import ChainModel
+    from pm_pin.machine.model import Machine
+
+    path = ROOT / "machines" / "kossel_delta" / "kossel_delta.toml"
+    spec = load_machine_spec(path)
+    cm = ChainModel.from_files(spec.urdf, spec.closures, meshes=False)
+    geared = AxisDrive(MOTOR, Gearbox("g", 5.0))
+    acts = (replace(spec.actuators[0], drive=geared), *spec.actuators[1:])
+    with pytest.raises(DescriptionError, match="a revolute drive on the prismatic joint"):
+        Machine(replace(spec, actuators=acts), cm)
+    # a prismatic joint whose keys claim degrees
+    acts = (replace(spec.actuators[0], kind="revolute", drive=geared), *spec.actuators[1:])
+    with pytest.raises(
+        DescriptionError, match="is a prismatic joint in the URDF: write its keys in _mm"
+    ):
+        Machine(replace(spec, actuators=acts), cm)
