@@ -306,3 +306,96 @@ def test_a_drive_of_the_wrong_kind_is_refused() -> None:
         DescriptionError, match="is a prismatic joint in the URDF: write its keys in _mm"
     ):
         Machine(replace(spec, actuators=acts), cm)
+
+
+@pytest.mark.parametrize("side", ["lower", "upper"])
+def test_limits_are_checked_on_both_sides_at_the_exact_value(side: str) -> None:
+    from pm_pin.errors import JointLimitViolation
+    from pm_pin.machine.model import Machine
+
+    m = Machine.load(ROOT / "machines" / "five_bar" / "five_bar.toml")
+    x = m.home_actuated.copy()
+    edge = float(getattr(m.limits, side)[1])
+    step = -1e-9 if side == "lower" else 1e-9  # 1e-9 rad beyond: well past the 1e-12 tolerance
+    x[1] = edge
+    m.check_limits(x)  # on the limit: inside
+    x[1] = edge + step
+    with pytest.raises(JointLimitViolation) as info:
+        m.check_limits(x)
+    assert info.value.joint == "motor2" and info.value.value == edge + step
+
+
+# ---------------------------------------------------------------- verify
+def test_verify_sees_a_home_a_hundred_nanometres_off(tmp_path: Path) -> None:
+    from pm_pin.machine.model import Machine
+
+    path = _edit(_copy(tmp_path, "kossel_delta"), "Z_mm = 0", "Z_mm = 1e-7")
+    rep = Machine.load(path).verify()
+    assert rep["home_fk_error_mm"] == pytest.approx(1e-7, rel=1e-3)
+    assert not rep["verified"] and any("home task" in p for p in rep["problems"])
+
+
+def test_verify_reads_angle_errors_in_degrees(tmp_path: Path) -> None:
+    from pm_pin.machine.model import Machine
+
+    path = _copy(tmp_path, "hexapod")
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    a = raw["home"]["A_deg"]
+    _edit(path, f"A_deg = {a}", f"A_deg = {a + 1e-8!r}")
+    rep = Machine.load(path).verify()
+    # 1e-8 deg (1.7e-10 rad): above the 1e-9 deg tolerance
+    assert rep["home_fk_error_deg"] == pytest.approx(1e-8, rel=1e-3)
+    assert not rep["verified"]
+
+
+def test_verify_refuses_a_position_it_does_not_command_that_moves(tmp_path: Path) -> None:
+    from pm_pin.machine.model import Machine
+
+    # a delta told it has only X and Y: its Z moves when the carriages do
+    path = _edit(_copy(tmp_path, "kossel_delta"), 'task = ["X", "Y", "Z"]', 'task = ["X", "Y"]')
+    _edit(path, "Z_mm = 0\n", "")
+    m = Machine.load(path)
+    rep = m.verify()
+    # each carriage moves 1 % of its 300 mm range: the effector's Z follows by millimetres
+    assert rep["uncommanded_motion_mm"] > 0.5
+    assert not rep["verified"]
+    assert any("outside the task ['X', 'Y'] moves" in p for p in rep["problems"])
+
+
+def test_verify_counts_dof_against_actuators(tmp_path: Path) -> None:
+    from pm_pin.machine.model import Machine
+
+    # the five-bar with an elbow actuated too: 2 DOF for 3 actuators
+    path = _copy(tmp_path, "five_bar")
+    yaml = tmp_path / "five_bar.yaml"
+    text = yaml.read_text(encoding="utf-8")
+    assert "name_mot: ['motor1', 'motor2']" in text
+    yaml.write_text(
+        text.replace("name_mot: ['motor1', 'motor2']", "name_mot: ['motor1', 'elbow1', 'motor2']"),
+        encoding="utf-8",
+    )
+    elbow = (
+        '[[actuator]]\njoint = "elbow1"\nhome_deg = 0\nmin_deg = -170\nmax_deg = 170\n'
+        "max_velocity_deg_s = 180\nmax_acceleration_deg_s2 = 1800\n[actuator.drive]\n"
+        'motor = "nema17-17hs19-2004s1"\ndirect = true\n\n[[actuator]]\njoint = "motor2"'
+    )
+    _edit(path, '[[actuator]]\njoint = "motor2"', elbow)
+    rep = Machine.load(path).verify()
+    assert rep["dof"] == 2
+    assert not rep["verified"]
+    assert any(p.endswith("for 3 actuators") for p in rep["problems"]), rep["problems"]
+
+
+def test_verify_sees_a_home_below_its_lower_limit() -> None:
+    from dataclasses import replace
+
+    from pm_pin.chain import ChainModel
+    from pm_pin.machine.model import Machine
+
+    spec = load_machine_spec(ROOT / "machines" / "five_bar" / "five_bar.toml")
+    cm = ChainModel.from_files(spec.urdf, spec.closures, meshes=False)
+    a = spec.actuators[0]
+    low = replace(a, lower=a.home + 1e-6)  # the file would refuse it; a built spec may not
+    rep = Machine(replace(spec, actuators=(low, *spec.actuators[1:])), cm).verify()
+    assert rep["home_within_limits"] is False
+    assert "the home actuated values are outside the limits" in rep["problems"]

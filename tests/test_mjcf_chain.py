@@ -200,3 +200,74 @@ def test_cli_exports_load_in_mujoco(tmp_path: Path) -> None:
     )
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.xml").exists()
+
+
+# ---------------------------------------------------------------- variants of the five-bar
+def _five_bar_variant(tmp_path: Path, continuous: bool = False, massless: bool = False) -> Path:
+    """The five-bar machine's URDF with its elbows continuous, or its first proximal
+    link without mass or inertia (the YAML is copied beside it); returns the URDF."""
+    src = ROOT / "machines" / "five_bar"
+    text = (src / "five_bar.urdf").read_text(encoding="utf-8")
+    if continuous:
+        for j in ("elbow1", "elbow2"):
+            old = f'<joint name="{j}" type="revolute">'
+            assert old in text
+            text = text.replace(old, f'<joint name="{j}" type="continuous">')
+    if massless:
+        start = text.index('<link name="proximal1">')
+        head, tail = text[:start], text[start:]
+        end = tail.index("</inertial>") + len("</inertial>")
+        tail = tail[: tail.index("<inertial>")] + tail[end:]  # no inertial: no mass at all
+        text = head + tail
+    (tmp_path / "five_bar.urdf").write_text(text, encoding="utf-8")
+    (tmp_path / "five_bar.yaml").write_bytes((src / "five_bar.yaml").read_bytes())
+    return tmp_path / "five_bar.urdf"
+
+
+def test_continuous_joints_map_cos_sin_to_their_angle(tmp_path: Path) -> None:
+    urdf = _five_bar_variant(tmp_path, continuous=True)
+    cm = ChainModel.from_files(urdf, urdf.with_suffix(".yaml"), meshes=False)
+    assert cm.model.nq == cm.model.nv + 2  # two (cos, sin) joints
+    export = chain_mjcf(cm)
+    assert sum(j.continuous for j in export.joints) == 2
+    rel, residual, violation = _compare(cm, export, 1.0)
+    assert rel < RTOL and residual < 1e-9 and violation < 1e-9
+
+
+def test_a_massless_link_with_an_offset_child_is_merged_exactly(tmp_path: Path) -> None:
+    import mujoco
+
+    urdf = _five_bar_variant(tmp_path, massless=True)
+    cm = ChainModel.from_files(urdf, urdf.with_suffix(".yaml"), meshes=False)
+    assert float(cm.model.inertias[cm.model.getJointId("motor1")].mass) == 0.0
+    export = chain_mjcf(cm)
+    assert export.notes == ()  # merged, not given a floor mass
+    m, _ = mujoco_model(export)
+    assert m.nbody - 1 == cm.model.njoints - 2  # motor1's body went into elbow1's
+    motor1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "motor1")
+    elbow1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "elbow1")
+    assert m.jnt_bodyid[motor1] == m.jnt_bodyid[elbow1]
+    # the elbow sits 150 mm from the motor along the link: motor1's anchor in the body
+    # frame is that far from the body's origin
+    assert float(np.linalg.norm(m.jnt_pos[motor1])) == pytest.approx(
+        math.hypot(0.1050606088515389, 0.10706198423223787)
+    )
+    rel, residual, violation = _compare(cm, export, 1.0)
+    assert rel < RTOL and residual < 1e-9 and violation < 1e-9
+
+
+def test_a_massless_link_carrying_a_site_is_kept_with_a_floor_mass(tmp_path: Path) -> None:
+    import mujoco
+
+    urdf = _five_bar_variant(tmp_path, massless=True)
+    cm = ChainModel.from_files(urdf, urdf.with_suffix(".yaml"), meshes=False)
+    export = chain_mjcf(cm, extra_sites=("proximal1",))
+    m, _ = mujoco_model(export)
+    assert m.nbody - 1 == cm.model.njoints - 1  # not merged
+    # the site (named apart from its body, "proximal1") is on motor1's body
+    sites = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, k) for k in range(m.nsite)]
+    assert m.nsite == 3 and "proximal1_2" in sites, sites
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "proximal1_2")
+    motor1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "motor1")
+    assert m.site_bodyid[site] == m.jnt_bodyid[motor1]
+    assert len(export.notes) == 1 and "'motor1'" in export.notes[0]
