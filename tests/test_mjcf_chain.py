@@ -203,9 +203,12 @@ def test_cli_exports_load_in_mujoco(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------- variants of the five-bar
-def _five_bar_variant(tmp_path: Path, continuous: bool = False, massless: bool = False) -> Path:
+def _five_bar_variant(
+    tmp_path: Path, continuous: bool = False, massless: bool = False, point_mass: bool = False
+) -> Path:
     """The five-bar machine's URDF with its elbows continuous, or its first proximal
-    link without mass or inertia (the YAML is copied beside it); returns the URDF."""
+    link without mass or inertia, or with its mass and no inertia (the YAML is copied
+    beside it); returns the URDF."""
     src = ROOT / "machines" / "five_bar"
     text = (src / "five_bar.urdf").read_text(encoding="utf-8")
     if continuous:
@@ -219,6 +222,13 @@ def _five_bar_variant(tmp_path: Path, continuous: bool = False, massless: bool =
         end = tail.index("</inertial>") + len("</inertial>")
         tail = tail[: tail.index("<inertial>")] + tail[end:]  # no inertial: no mass at all
         text = head + tail
+    if point_mass:
+        old = (
+            '<inertia ixx="0.00011623249579098775" ixy="0.00011194006861500963" ixz="0" '
+            'iyy="0.0001120075042090122" iyz="0" izz="0.00022608"/>'
+        )
+        assert text.count(old) == 1
+        text = text.replace(old, '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>')
     (tmp_path / "five_bar.urdf").write_text(text, encoding="utf-8")
     (tmp_path / "five_bar.yaml").write_bytes((src / "five_bar.yaml").read_bytes())
     return tmp_path / "five_bar.urdf"
@@ -271,3 +281,12 @@ def test_a_massless_link_carrying_a_site_is_kept_with_a_floor_mass(tmp_path: Pat
     motor1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "motor1")
     assert m.site_bodyid[site] == m.jnt_bodyid[motor1]
     assert len(export.notes) == 1 and "'motor1'" in export.notes[0]
+
+
+def test_a_point_mass_link_gets_the_floor_inertia_and_a_note(tmp_path: Path) -> None:
+    urdf = _five_bar_variant(tmp_path, point_mass=True)
+    cm = ChainModel.from_files(urdf, urdf.with_suffix(".yaml"), meshes=False)
+    export = chain_mjcf(cm)
+    assert len(export.notes) == 1 and "smallest principal inertia 0 kg m^2" in export.notes[0]
+    m, _ = mujoco_model(export)  # MuJoCo refuses a moving body without inertia
+    assert m.nbody - 1 == cm.model.njoints - 1
