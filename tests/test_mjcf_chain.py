@@ -290,3 +290,37 @@ def test_a_point_mass_link_gets_the_floor_inertia_and_a_note(tmp_path: Path) -> 
     assert len(export.notes) == 1 and "smallest principal inertia 0 kg m^2" in export.notes[0]
     m, _ = mujoco_model(export)  # MuJoCo refuses a moving body without inertia
     assert m.nbody - 1 == cm.model.njoints - 1
+
+
+def test_the_residual_is_what_no_effort_or_closure_force_can_explain() -> None:
+    """An acceleration off the chain's dynamics in its idle directions (the spins of the
+    S-P-S legs of pm_pin's own Stewart platform): the solve's residual is the part of M a + c outside the span of the actuator
+    and equality directions, relative to |M a + c|; here by projection on the null space
+    of [S; J_eq], with M and c from MuJoCo's forward pass (not mj_inverse)."""
+    import mujoco
+    from scipy.linalg import null_space
+
+    cm = chain("own/stewart_sps")
+    export = chain_mjcf(cm)
+    m, d = mujoco_model(export)
+    dyn = ChainDynamics(cm)
+    q, qd, qdd = _smooth_motion(cm, 1.0)[3]
+    v, a, _ = dyn.motion(q, qd, qdd)
+    a_off = a + np.random.default_rng(4).normal(0.0, 1.0, a.shape)
+    _, consistent, _ = mujoco_efforts(export, m, d, cm, q, v, a)
+    _, residual, _ = mujoco_efforts(export, m, d, cm, q, v, a_off)
+    qpos, qvel, qacc = export.state(m, cm, q, v, a_off)
+    d.qpos[:], d.qvel[:], d.qacc[:] = qpos, qvel, qacc
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    tau = M @ qacc + np.array(d.qfrc_bias)
+    rows = np.asarray(d.efc_type[: d.nefc]) == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    J = np.array(d.efc_J[: d.nefc * m.nv]).reshape(d.nefc, m.nv)[rows]
+    S = np.zeros((m.nu, m.nv))
+    S[np.arange(m.nu), m.jnt_dofadr[m.actuator_trnid[:, 0]]] = 1.0
+    N = null_space(np.vstack([S, J]))
+    assert N.shape[1] == 6  # the legs' spins
+    expected = float(np.linalg.norm(N.T @ tau) / np.linalg.norm(tau))
+    assert consistent < 1e-9 and expected > 1e-7  # rounding gives 1e-15
+    assert residual == pytest.approx(expected, rel=1e-6)
