@@ -294,9 +294,10 @@ def test_a_point_mass_link_gets_the_floor_inertia_and_a_note(tmp_path: Path) -> 
 
 def test_the_residual_is_what_no_effort_or_closure_force_can_explain() -> None:
     """An acceleration off the chain's dynamics in its idle directions (the spins of the
-    S-P-S legs of pm_pin's own Stewart platform): the solve's residual is the part of M a + c outside the span of the actuator
-    and equality directions, relative to |M a + c|; here by projection on the null space
-    of [S; J_eq], with M and c from MuJoCo's forward pass (not mj_inverse)."""
+    S-P-S legs of pm_pin's own Stewart platform): the solve's residual is the part of
+    M a + c outside the span of the actuator and equality directions, relative to
+    |M a + c|; here by projection on the null space of [S; J_eq], with M and c from
+    MuJoCo's forward pass (not mj_inverse)."""
     import mujoco
     from scipy.linalg import null_space
 
