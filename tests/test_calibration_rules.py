@@ -1,0 +1,129 @@
+"""The calibration's stated rules at their exact boundaries, on noise-free simulated poses.
+
+The measurements are the true machine's orientations (Pinocchio, no noise) at the
+design's commanded joints, so every whitened residual after the fit is small
+except where a known error was put. Each rule of the module docstrings is then
+checked where it bites: the outlier threshold (chi-squared with 3 degrees of
+freedom for a full orientation, 2 for tilts, below 0.001 / N), the robust loss's
+``f_scale``, the units of the reports (mm, deg).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from pm_pin.calibration import (
+    Measurements,
+    SimulatedMachine,
+    calibrate,
+    plan_poses,
+    random_machine,
+)
+from pm_pin.rotations import exp_so3, rotation_xyz
+
+BOX = ((-11.0, -9.0, -8.0), (10.0, 10.0, 29.0))
+SIGMA_JOINT = 0.05e-3
+SIGMA_ANGLE = math.radians(0.01)
+N = 30
+
+
+@pytest.fixture(scope="module")
+def clean() -> tuple[np.ndarray, np.ndarray]:
+    """Commanded joints [m] (N, 3) and the true machine's orientations there, noise-free."""
+    plan = plan_poses(N, box_deg=BOX, candidates=800, random_trials=20)
+    R = rotation_xyz(plan.angles[:, 0], plan.angles[:, 1], plan.angles[:, 2])
+    sim = SimulatedMachine(random_machine(np.random.default_rng(11)))
+    q = sim.commanded_joints(R)
+    return q, sim.true_orientation(q, R)
+
+
+def _with_errors(clean: tuple[np.ndarray, np.ndarray], errors: dict[int, np.ndarray]):  # type: ignore[no-untyped-def]
+    q, R = clean
+    Rm = R.copy()
+    for k, rotvec in errors.items():
+        Rm[k] = exp_so3(np.asarray(rotvec) * SIGMA_ANGLE) @ Rm[k]
+    return Measurements.from_rotations(q, Rm, SIGMA_JOINT, SIGMA_ANGLE)
+
+
+def _per_pose_chi2(res) -> np.ndarray:  # type: ignore[no-untyped-def]
+    r = res.whitened
+    return np.bincount(res.evaluation.pose_of_row, weights=r * r, minlength=N)
+
+
+@pytest.fixture(scope="module")
+def two_bad(clean: tuple[np.ndarray, np.ndarray]):  # type: ignore[no-untyped-def]
+    # pose p5 off by 10.2 sigma about x, pose p12 by 9.0 sigma about y
+    meas = _with_errors(clean, {4: np.array([10.2, 0, 0]), 11: np.array([0, 9.0, 0])})
+    return meas, calibrate(meas)
+
+
+def test_outlier_threshold_is_per_pose_with_three_degrees_of_freedom(two_bad) -> None:  # type: ignore[no-untyped-def]
+    _, res = two_bad
+    per = _per_pose_chi2(res)
+    # where the two poses landed: p5 between the 0.001/N and 1e-6/N quantiles of chi2(3),
+    # p12 below the 0.001/N one but above both the 0.001 quantile of chi2(3) and the
+    # 0.001/N one of chi2(2): flagged by a threshold not divided by N, or by 2 degrees of
+    # freedom, and not by the stated rule
+    assert chi2.isf(1e-3 / N, 3) < per[4] < chi2.isf(1e-6 / N, 3), per[4]
+    assert chi2.isf(1e-3, 3) < per[11] < chi2.isf(1e-3 / N, 3), per[11]
+    assert chi2.isf(1e-3 / N, 2) < per[11], per[11]
+    assert np.sort(per)[-3] < chi2.isf(1e-3, 3)  # the clean poses are far from any rule
+    assert res.outliers == ("p5",)
+    assert res.validation.outliers == 1
+
+
+def test_huge_f_scale_is_plain_least_squares(two_bad) -> None:  # type: ignore[no-untyped-def]
+    meas, robust = two_bad
+    plain = calibrate(meas, loss="linear")
+    wide = calibrate(meas, f_scale=1e9)  # huber's linear part never reached
+    free = [plain.model.index(n) for n in plain.fitted]
+    scale = plain.model.scale[free]
+    assert np.abs((wide.x - plain.x)[free] / scale).max() < 1e-6
+    assert np.abs((robust.x - plain.x)[free] / scale).max() > 1e-3  # f_scale 3 is robust
+    assert wide.loss == ("huber", 1e9)
+
+
+def test_the_table_is_in_mm_and_deg(two_bad) -> None:  # type: ignore[no-untyped-def]
+    _, res = two_bad
+    lines = {line.split()[0]: line.split() for line in res.table().splitlines()[1:]}
+    for name in ("rod1", "rail2_lift", "zero3", "a1_x"):
+        k = res.model.index(name)
+        p = res.model.parameters[k]
+        factor = 1e3 if p.kind == "length" else 180.0 / math.pi
+        row = lines[name]
+        if name in res.fitted:
+            assert float(row[2]) == pytest.approx(res.std[k] * factor, abs=1e-4)
+        assert float(row[1]) == pytest.approx(res.x[k] * factor, abs=1e-4)
+        assert row[3 if name in res.fitted else 2] == ("mm" if p.kind == "length" else "deg")
+
+
+def test_f_scale_must_be_positive(clean: tuple[np.ndarray, np.ndarray]) -> None:
+    from pm_pin.errors import InvalidArgument
+
+    meas = _with_errors(clean, {})
+    for bad in (0.0, -1.0, math.inf):
+        with pytest.raises(InvalidArgument, match="f_scale"):
+            calibrate(meas, f_scale=bad)
+
+
+def test_a_combination_known_to_worse_than_a_third_of_the_bound_is_fixed(
+    clean: tuple[np.ndarray, np.ndarray],
+) -> None:
+    from pm_pin.calibration import ErrorModel, analyse
+    from pm_pin.calibration.identifiability import BEYOND_BOUND
+
+    model = ErrorModel()
+    meas = _with_errors(clean, {})
+    free = analyse(model, meas, fix_weak=False)  # no bound: every weak one is fitted
+    worst = max(d.std_tolerances for d in free.weak)
+    bound = 2.0 * worst  # the worst is inside the bound but beyond a third of it
+    ident = analyse(model, meas, fix_weak=False, bound=bound)
+    beyond = [n for n, why in zip(ident.fixed, ident.reasons, strict=True) if why == BEYOND_BOUND]
+    assert beyond, ident.report()
+    assert max(ident.weak_fixed[n].std_tolerances for n in beyond) == pytest.approx(worst)
+    assert all(ident.weak_fixed[n].std_tolerances > bound / 3.0 for n in beyond)
+    assert all(d.std_tolerances <= bound / 3.0 for d in ident.weak)
