@@ -10,6 +10,7 @@ freedom for a full orientation, 2 for tilts, below 0.001 / N), the robust loss's
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -127,3 +128,95 @@ def test_a_combination_known_to_worse_than_a_third_of_the_bound_is_fixed(
     assert max(ident.weak_fixed[n].std_tolerances for n in beyond) == pytest.approx(worst)
     assert all(ident.weak_fixed[n].std_tolerances > bound / 3.0 for n in beyond)
     assert all(d.std_tolerances <= bound / 3.0 for d in ident.weak)
+
+
+# ---------------------------------------------------------------- identifiability
+def test_weak_fix_choice_by_kind_then_largest_share() -> None:
+    from pm_pin.calibration.identifiability import _weak_choice
+
+    names = ["rod1", "rod2", "zero1", "b1_side"]
+    # every share >= half the largest: a rod first, and of the rods the larger share
+    assert _weak_choice(np.array([0.6, -1.0, 0.9, 0.7]), names) == 1
+    assert _weak_choice(np.array([-0.9, 0.6, 1.0, 0.7]), names) == 0
+    # a rod below half the largest share is no candidate: then B_i, before a zero offset
+    assert _weak_choice(np.array([0.4, 0.1, 1.0, 0.55]), names) == 3
+    assert _weak_choice(np.array([0.4, 0.1, 1.0, 0.45]), names) == 2
+
+
+def test_the_weakest_combination_is_fixed_first(clean: tuple[np.ndarray, np.ndarray]) -> None:
+    from pm_pin.calibration import ErrorModel, analyse
+
+    model = ErrorModel()
+    meas = _with_errors(clean, {})
+    kept = analyse(model, meas, fix_weak=False)
+    fixed = analyse(model, meas)
+    weak = [n for n, why in zip(fixed.fixed, fixed.reasons, strict=True) if why == "weak"]
+    stds = [fixed.weak_fixed[n].std_tolerances for n in weak]
+    assert len(stds) >= 3
+    # the first is the weakest of all; removing a column can only make the worst
+    # remaining combination better known (interlacing), so the sequence never rises
+    assert stds[0] == pytest.approx(max(d.std_tolerances for d in kept.weak))
+    assert all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(stds))
+
+
+def test_condition_number_and_parameters_fixed_by_request(
+    clean: tuple[np.ndarray, np.ndarray],
+) -> None:
+    from pm_pin.calibration import ErrorModel, analyse
+    from pm_pin.calibration.identifiability import scaled_jacobian
+
+    model = ErrorModel()
+    meas = _with_errors(clean, {})
+    ident = analyse(model, meas, fix=("rod2",))
+    assert dict(zip(ident.fixed, ident.reasons, strict=True))["rod2"] == "by request"
+    J = scaled_jacobian(model, np.zeros(len(model)), meas)
+    free = [model.index(n) for n in ident.free]
+    assert ident.condition == pytest.approx(np.linalg.cond(J[:, free]), rel=1e-9)
+    assert ident.condition > 1.0
+
+
+# ---------------------------------------------------------------- measurements
+def test_measurement_checks_at_their_boundaries() -> None:
+    from pm_pin.errors import InvalidArgument
+
+    q = np.full((2, 3), 0.1)
+    with pytest.raises(InvalidArgument, match="within"):
+        Measurements.from_tilts(q, [[0.0, 0.0], [math.pi / 2, 0.0]], 1e-5, 1e-4)
+    Measurements.from_tilts(q, [[0.0, 0.0], [math.pi / 2 - 1e-9, 0.0]], 1e-5, 1e-4)
+    with pytest.raises(InvalidArgument, match="> 0"):
+        Measurements.from_tilts(q, np.zeros((2, 2)), [1e-5, 0.0], 1e-4)
+    with pytest.raises(InvalidArgument, match="> 0"):
+        Measurements.from_rotations(q, np.stack([np.eye(3)] * 2), 1e-5, 0.0)
+
+
+def test_residual_rows_are_three_per_orientation_two_per_tilt() -> None:
+    q = np.full((5, 3), 0.1)
+    rot = Measurements.from_rotations(q[:2], np.stack([np.eye(3)] * 2), 1e-5, 1e-4)
+    tilt = Measurements.from_tilts(q[2:], np.zeros((3, 2)), 1e-5, 1e-4)
+    assert rot.concat(tilt).residual_rows == 3 * 2 + 2 * 3
+
+
+@pytest.mark.parametrize(
+    ("header", "row", "where", "words"),
+    [
+        (
+            "joint1_mm,joint2_mm,joint3_mm,tilt_x_deg,tilt_y_deg,sigma_joint_mm,sigma_angle_deg",
+            "1,2,3,0,90,0.05,0.01",
+            "line 2, column tilt_y_deg",
+            "within (-90, 90), got 90",
+        ),
+        (
+            "joint1_mm,joint2_mm,joint3_mm,a_deg,b_deg,c_deg,sigma_joint_mm,sigma_angle_deg,x_mm",
+            "1,2,3,0,0,0,0.05,0.01,4",
+            "line 1",
+            "unknown column 'x_mm'",
+        ),
+    ],
+)
+def test_measurement_files_name_the_column(header: str, row: str, where: str, words: str) -> None:
+    from pm_pin.calibration.measurements import MeasurementFileError, parse_measurements
+
+    with pytest.raises(MeasurementFileError) as info:
+        parse_measurements(f"{header}\n{row}\n", "m.csv")
+    msg = str(info.value)
+    assert msg.startswith(f"m.csv, {where}: ") and words in msg, msg
