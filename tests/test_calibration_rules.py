@@ -220,3 +220,121 @@ def test_measurement_files_name_the_column(header: str, row: str, where: str, wo
         parse_measurements(f"{header}\n{row}\n", "m.csv")
     msg = str(info.value)
     assert msg.startswith(f"m.csv, {where}: ") and words in msg, msg
+
+
+# ---------------------------------------------------------------- the error model
+def test_tolerances_are_refused_at_50() -> None:
+    from pm_pin.calibration import Tolerances
+    from pm_pin.errors import InvalidArgument
+
+    assert Tolerances(rod_mm=49.999).rod_mm == 49.999
+    for bad in (50.0, 0.0):
+        with pytest.raises(InvalidArgument, match="rod_mm"):
+            Tolerances(rod_mm=bad)
+
+
+def test_rounded_for_a_file_angles_are_whole_nanodegrees() -> None:
+    from pm_pin.calibration import ErrorModel
+
+    model = ErrorModel()
+    x = np.random.default_rng(5).uniform(-1, 1, len(model)) * model.scale
+    p = model.params(x, round_for_file=True)
+    tilt_deg = np.degrees(np.array(p.rail_tilt)) * 1e9
+    assert np.abs(tilt_deg - np.round(tilt_deg)).max() < 1e-3
+    rod_nm = np.array(p.rod_length_offset) * 1e12  # lengths: whole 1e-9 mm
+    assert np.abs(rod_nm - np.round(rod_nm)).max() < 1e-3
+
+
+def test_random_machines_fill_plus_minus_one_tolerance() -> None:
+    from pm_pin.calibration import ErrorModel
+
+    model = ErrorModel()
+    rng = np.random.default_rng(8)
+    u = np.array([model.vector(random_machine(rng)) / model.scale for _ in range(20)])
+    assert np.abs(u).max() <= 1.0 + 1e-9
+    assert u.min() < -0.9 and u.max() > 0.9  # uniform over the whole +-1, both signs
+    assert abs(float(np.mean(u))) < 0.1
+
+
+# ---------------------------------------------------------------- pose planning
+BIG_BOX = ((-30.0, -30.0, -40.0), (30.0, 30.0, 60.0))
+
+
+def test_candidates_keep_the_rail_margin_at_both_ends_and_the_home_mode() -> None:
+    import pm_pin
+    from pm_pin.calibration import candidate_poses
+
+    mech = pm_pin.Mechanism()
+    ang = candidate_poses(
+        mech, 2000, np.random.default_rng(1), BIG_BOX, max_condition=1e9, rail_margin=0.03
+    )
+    R = rotation_xyz(ang[:, 0], ang[:, 1], ang[:, 2])
+    s = mech.ik(R)
+    # (in this box, a quarter of the reachable poses put a slider within 30 mm of its
+    # rail's top, and a third are in the other assembly mode)
+    assert len(ang) > 500
+    assert s.min() >= 0.03 and (mech.geometry.rail_length - s).min() >= 0.03
+    rep = mech.singularity_report(R, s)
+    assert np.all(rep.det_sign == mech.kinematics.home_det_sign)
+
+
+def test_a_plan_is_the_same_every_time_and_its_factor_is_the_stated_root() -> None:
+    a = plan_poses(6, candidates=200, random_trials=3)
+    b = plan_poses(6, candidates=200, random_trials=3)
+    c = plan_poses(6, candidates=200, random_trials=3, rng=np.random.default_rng(0))
+    assert np.array_equal(a.angles, b.angles) and np.array_equal(a.angles, c.angles)
+    p = len(a.parameters)
+    # (det M_plan / det M_random)^(1 / 2p)
+    assert a.factor == pytest.approx(math.exp(a.log_det - a.random_log_det) ** (1 / (2 * p)))
+
+
+def test_plan_joints_are_the_readings_of_an_as_built_controller() -> None:
+    import pm_pin
+
+    mech = pm_pin.Mechanism(random_machine(np.random.default_rng(3)))
+    z = np.array(mech.params.slider_zero_offset)
+    assert np.abs(z).min() > 1e-6
+    plan = plan_poses(4, mech, candidates=200, random_trials=2)
+    R = rotation_xyz(plan.angles[:, 0], plan.angles[:, 1], plan.angles[:, 2])
+    # the joint reading is the travel less the slider's zero offset
+    assert np.allclose(plan.joints + z, mech.ik(R), rtol=0, atol=1e-12)
+
+
+def test_exchange_leaves_no_single_swap_that_helps() -> None:
+    from itertools import product
+
+    from pm_pin.calibration.planning import select_d_optimal
+
+    def logdet(J: np.ndarray, idx: list[int]) -> float:
+        M = np.eye(J.shape[2]) + sum(J[k].T @ J[k] for k in idx)
+        return float(np.linalg.slogdet(M)[1])
+
+    greedy_not_best = 0
+    for seed in range(12):
+        # 12 candidates of unequal information for 4 parameters, 4 chosen
+        size = np.random.default_rng(seed + 100).uniform(0.2, 3.0, (12, 1, 1))
+        J = np.random.default_rng(seed).normal(size=(12, 1, 4)) * size
+        chosen = select_d_optimal(J, 4)
+        best = logdet(J, chosen)
+        for slot, k in product(range(4), range(12)):
+            if k not in chosen:
+                swapped = [*chosen[:slot], k, *chosen[slot + 1 :]]
+                assert logdet(J, swapped) <= best + 1e-9, (seed, chosen, swapped)
+        greedy = select_d_optimal(J, 4, max_sweeps=0)
+        greedy_not_best += logdet(J, greedy) < best - 1e-9
+    assert greedy_not_best >= 1  # the exchange had work to do
+
+
+def test_choose_measured_tilt_poses() -> None:
+    from pm_pin.calibration import ErrorModel, analyse
+    from pm_pin.calibration.identifiability import scaled_jacobian
+    from pm_pin.calibration.measurements import tilts
+    from pm_pin.calibration.planning import choose_measured, select_d_optimal
+
+    plan = plan_poses(12, box_deg=BOX, candidates=400, random_trials=2)
+    R = rotation_xyz(plan.angles[:, 0], plan.angles[:, 1], plan.angles[:, 2])
+    meas = Measurements.from_tilts(plan.joints, tilts(R), SIGMA_JOINT, SIGMA_ANGLE)
+    model = ErrorModel()
+    free = [model.index(n) for n in analyse(model, meas, fix_weak=False).free]
+    J = scaled_jacobian(model, np.zeros(len(model)), meas)[:, free].reshape(12, 2, len(free))
+    assert choose_measured(meas, 5, model) == sorted(select_d_optimal(J, 5))
