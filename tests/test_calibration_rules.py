@@ -338,3 +338,55 @@ def test_choose_measured_tilt_poses() -> None:
     free = [model.index(n) for n in analyse(model, meas, fix_weak=False).free]
     J = scaled_jacobian(model, np.zeros(len(model)), meas)[:, free].reshape(12, 2, len(free))
     assert choose_measured(meas, 5, model) == sorted(select_d_optimal(J, 5))
+
+
+# ---------------------------------------------------------------- validation
+def _rank_one_case(param: str, tolerances: float):  # type: ignore[no-untyped-def]
+    """Poses measured on the model moved by ``tolerances`` of ``param`` alone: their
+    residual against the design is (to second order) e = J_k delta, so its chi-squared
+    under a covariance S0 + c J_k J_k^T is delta^2 a / (1 + c a), a = J_k^T S0^-1 J_k
+    (Sherman-Morrison)."""
+    from pm_pin.calibration import ErrorModel
+    from pm_pin.calibration.jacobian import evaluate, weights
+
+    model = ErrorModel()
+    plan = plan_poses(12, box_deg=BOX, candidates=400, random_trials=2)
+    R0 = rotation_xyz(plan.angles[:, 0], plan.angles[:, 1], plan.angles[:, 2])
+    base = Measurements.from_rotations(plan.joints, R0, SIGMA_JOINT, SIGMA_ANGLE)
+    k = model.index(param)
+    x = np.zeros(len(model))
+    x[k] = tolerances * model.scale[k]
+    meas = Measurements.from_rotations(
+        plan.joints, evaluate(model, x, base).R, SIGMA_JOINT, SIGMA_ANGLE
+    )
+    ev = evaluate(model, np.zeros(len(model)), meas)
+    Wj = weights(ev, meas).apply(ev.de_dx[:, k])
+    return model, meas, k, x[k], float(Wj @ Wj)
+
+
+def test_a_weak_parameter_left_at_the_design_counts_one_tolerance() -> None:
+    from pm_pin.calibration.validation import validate_fit
+
+    model, meas, k, delta, a = _rank_one_case("rod1", 2.0)
+    n = len(model)
+    none = np.zeros(len(meas), dtype=bool)
+    val = validate_fit(model, np.zeros(n), np.zeros((n, n)), meas, none, 0, [k], meas.subset(none))
+    c = model.scale[k] ** 2  # one tolerance, as a variance
+    assert val.fit.chi2 == pytest.approx(delta**2 * a / (1.0 + c * a), rel=1e-2)
+    assert 3.0 < val.fit.chi2 < 5.0  # about (2 tolerances / 1 tolerance)^2
+
+
+def test_the_hold_out_prediction_carries_the_fitted_covariance() -> None:
+    from pm_pin.calibration.validation import validate_fit
+
+    model, meas, k, delta, a = _rank_one_case("a2_y", 1.0)
+    n = len(model)
+    cov = np.zeros((n, n))
+    c = (0.5 * model.scale[k]) ** 2  # the fit knew a2_y to half a tolerance
+    cov[k, k] = c
+    fit_set = meas.subset(np.arange(4))
+    val = validate_fit(model, np.zeros(n), cov, fit_set, np.zeros(4, dtype=bool), 0, [], meas)
+    assert val.holdout is not None
+    assert val.holdout.dof == meas.residual_rows
+    assert val.holdout.chi2 == pytest.approx(delta**2 * a / (1.0 + c * a), rel=1e-2)
+    assert val.holdout.chi2 < 0.2 * delta**2 * a  # the covariance matters here
