@@ -390,3 +390,16 @@ def test_the_hold_out_prediction_carries_the_fitted_covariance() -> None:
     assert val.holdout.dof == meas.residual_rows
     assert val.holdout.chi2 == pytest.approx(delta**2 * a / (1.0 + c * a), rel=1e-2)
     assert val.holdout.chi2 < 0.2 * delta**2 * a  # the covariance matters here
+
+
+def test_orientation_errors_and_improvement_in_degrees() -> None:
+    from pm_pin.calibration.validation import ChiSquared, OrientationErrors, Validation
+
+    before = OrientationErrors.of(np.radians([0.3, 0.4]))  # rms sqrt((0.09 + 0.16) / 2)
+    after = OrientationErrors.of(np.radians([0.03, 0.04]))
+    assert before.rms_deg == pytest.approx(math.sqrt(0.125))
+    assert before.max_deg == pytest.approx(0.4)
+    fit = ChiSquared.of(10.0, 12)
+    val = Validation(fit, 0, fit, before, after, True, "")
+    assert val.improvement == pytest.approx(10.0)  # ten times better after
+    assert "0.3536 -> 0.0354 deg" in val.report() and "(10.0x better)" in val.report()
