@@ -81,3 +81,96 @@ def test_optimiser_defaults() -> None:
     assert (nsga.population, nsga.seed, nsga.include_base) == (20, 0, True)
     tpe = StudySpec.from_dict(small_spec(sampler={"kind": "tpe", "trials": 10})).sampler
     assert tpe.batch == 8
+
+
+# ---------------------------------------------------------------- the spec
+def _spec_error(**sections: object) -> InvalidStudySpec:
+    with pytest.raises(InvalidStudySpec) as info:
+        StudySpec.from_dict(small_spec(**sections))
+    return info.value
+
+
+def test_one_variable_per_value() -> None:
+    variables = [*small_spec()["variables"], {"field": "L", "name": "L2", "range_mm": [250, 300]}]
+    err = _spec_error(variables=variables)
+    assert err.key == "variables[3]" and "variables[1] already sets L" in err.reason
+
+
+def test_objective_direction_defaults_to_the_metrics_better_side() -> None:
+    spec = StudySpec.from_dict(
+        small_spec(objectives=[{"metric": "peak_force_N"}, {"metric": "gci"}])
+    )
+    assert [o.direction for o in spec.objectives] == ["minimize", "maximize"]
+
+
+def test_base_drive_keys_set_their_fields() -> None:
+    base = {"drive": {"supply_voltage_V": 36.0, "safety_factor": 1.7, "microsteps": 4}}
+    drive = StudySpec.from_dict(small_spec(base=base)).base_drive
+    assert (drive.supply_voltage, drive.safety_factor, drive.microsteps) == (36.0, 1.7, 4)
+
+
+def test_value_variables_start_from_the_base_in_their_unit() -> None:
+    from pm_pin.psus.params import MechanismParams
+
+    variables = [
+        {"field": "L", "range_mm": [250.0, 320.0]},
+        {"field": "d_angles", "element": 2, "range_deg": [100.0, 140.0]},
+    ]
+    spec = StudySpec.from_dict(small_spec(variables=variables))
+    base = spec.candidates()[0]
+    p = MechanismParams()
+    assert base.is_base
+    assert base.values["L_mm"] == pytest.approx(p.L * 1e3)
+    assert base.values["d_angles_2_deg"] == pytest.approx(math.degrees(p.d_angles[1]))
+
+
+def test_percent_ranges_stop_above_minus_100() -> None:
+    variables = small_spec()["variables"]
+    variables[1]["range_percent"] = [-100.0, 10.0]
+    err = _spec_error(variables=variables)
+    assert err.key == "variables[1].range_percent" and "<= 0" in err.reason
+    variables[1]["range_percent"] = [-99.0, 10.0]
+    StudySpec.from_dict(small_spec(variables=variables))
+
+
+def test_variables_round_trip_through_their_tables() -> None:
+    from pm_pin.psus.params import MechanismParams
+    from pm_pin.study.variables import parse_variable
+
+    v = parse_variable({"field": "d_angles", "element": 3, "range_deg": [1.0, 2.0]}, "v", None)  # type: ignore[arg-type]
+    assert v.element == 2 and v.to_dict()["element"] == 3
+    assert parse_variable(v.to_dict(), "v", MechanismParams()) == v
+
+
+# ---------------------------------------------------------------- the task
+def test_task_defaults_and_units() -> None:
+    from pm_pin.trajectory import paper_motion
+
+    task = StudySpec.from_dict(small_spec()).task
+    # the paper's motions at 10 deg, 1 s, with the spec's 41 samples, smooth profile
+    ref = paper_motion("x", 10.0, 1.0, 41, "smooth")
+    assert np.array_equal(task.trajectories[0].R, ref.R)
+    ws = {"rail_margin_mm": 2.0, "u_joint_max_deg": 40.0}
+    raw = {"trajectories": ["paper-x"], "workspace": ws}
+    lim = StudySpec.from_dict(small_spec(task=raw)).task.workspace.limits
+    assert lim.rail_margin == pytest.approx(0.002)
+    assert lim.u_joint_max == pytest.approx(math.radians(40.0))
+    assert lim.strut_diameter == pytest.approx(0.030)  # pm-pin workspace's 30 mm
+
+
+def test_task_digest_sees_the_rates() -> None:
+    from dataclasses import replace
+
+    from pm_pin.study.task import Task
+
+    task = StudySpec.from_dict(small_spec()).task
+    tr = task.trajectories[0]
+    faster = replace(tr, omega=2.0 * tr.omega)
+    assert Task((faster,)).digest() != Task((tr,)).digest()
+    assert Task((replace(tr, omega_dot=-tr.omega_dot),)).digest() != Task((tr,)).digest()
+
+
+def test_two_paths_of_one_name_are_refused() -> None:
+    path = {"name": "p", "waypoints_deg": [[0, 0, 0], [5, 0, 0]], "segment_s": 1.0}
+    err = _spec_error(task={"paths": [path, dict(path)]})
+    assert err.key == "task" and "two trajectories are named 'p'" in err.reason
