@@ -174,3 +174,53 @@ def test_two_paths_of_one_name_are_refused() -> None:
     path = {"name": "p", "waypoints_deg": [[0, 0, 0], [5, 0, 0]], "segment_s": 1.0}
     err = _spec_error(task={"paths": [path, dict(path)]})
     assert err.key == "task" and "two trajectories are named 'p'" in err.reason
+
+
+# ---------------------------------------------------------------- evaluation
+def test_sizing_passes_only_if_every_trajectory_does() -> None:
+    from pm_pin.drive import MOTORS, Drive
+    from pm_pin.machine.sizing import size_drive
+    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.params import MechanismParams
+    from pm_pin.study.evaluate import evaluate
+    from pm_pin.study.task import Task, waypoint_path
+    from pm_pin.trajectory import paper_motion
+
+    easy = paper_motion("x", 5.0, 2.0, 41, "smooth")
+    hard = waypoint_path("snap", [[0, 0, 0], [8, 0, 0]], 0.08, 41)
+    drive = Drive(motor=MOTORS["nema17-42byg228"])
+    mech = Mechanism(MechanismParams())
+    passed = [size_drive(mech, tr, drive).passed for tr in (easy, hard)]
+    assert passed == [True, False]  # one each way, by pm-pin size's own function
+    rec = evaluate(MechanismParams(), Task((easy, hard), metrics=("sizing_passed",)), drive)
+    assert rec["status"] == "ok" and rec["sizing_passed"] is False
+
+
+def test_a_type_one_singular_home_names_its_leg_and_condition() -> None:
+    import re
+
+    from pm_pin.psus.geometry import Geometry
+    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.params import MechanismParams
+    from pm_pin.study.evaluate import evaluate
+    from pm_pin.study.task import Task
+    from pm_pin.trajectory import paper_motion
+
+    # leg 2's rod just long enough to reach its rail: perpendicular to it at home
+    b = MechanismParams()
+    g = Geometry.from_dimensions(
+        b.d, b.r, 0.3, b.h1, 0.05, 0.15, b.b_angles, b.d_angles, b.a_angles
+    )
+    v = g.a[1] + g.center - g.B[1]
+    L = math.sqrt(v @ v - (g.rail_unit[1] @ v) ** 2) * (1 + 1e-6)
+    p = MechanismParams(h2=0.05, R=0.15, L=L)
+    task = Task((paper_motion("x", 5.0, 1.0, 11, "smooth"),), metrics=("gci",))
+    rec = evaluate(p, task)
+    assert rec["reason"] == "singular_at_home"
+    m = re.fullmatch(r"type I condition number (\S+) of leg (\d) at home > 100", rec["detail"])
+    assert m is not None, rec["detail"]
+    rep = Mechanism(p).singularity_report(np.eye(3)[None])
+    leg = int(m.group(2))
+    assert leg == 2
+    assert float(m.group(1)) == pytest.approx(float(rep.type1_condition[0, leg - 1]), rel=1e-3)
+    assert float(rep.type1_condition[0, leg - 1]) > 100.0
