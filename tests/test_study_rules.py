@@ -206,14 +206,15 @@ def test_a_type_one_singular_home_names_its_leg_and_condition() -> None:
     from pm_pin.study.task import Task
     from pm_pin.trajectory import paper_motion
 
-    # leg 2's rod just long enough to reach its rail: perpendicular to it at home
+    # every rod just long enough to reach its rail (perpendicular to it at home: type I
+    # singular), then legs 1 and 3 given 10 mm more as built: leg 2 alone is singular
     b = MechanismParams()
     g = Geometry.from_dimensions(
         b.d, b.r, 0.3, b.h1, 0.05, 0.15, b.b_angles, b.d_angles, b.a_angles
     )
     v = g.a[1] + g.center - g.B[1]
     L = math.sqrt(v @ v - (g.rail_unit[1] @ v) ** 2) * (1 + 1e-6)
-    p = MechanismParams(h2=0.05, R=0.15, L=L)
+    p = MechanismParams(h2=0.05, R=0.15, L=L, rod_length_offset=(0.01, 0.0, 0.01))
     task = Task((paper_motion("x", 5.0, 1.0, 11, "smooth"),), metrics=("gci",))
     rec = evaluate(p, task)
     assert rec["reason"] == "singular_at_home"
@@ -224,3 +225,32 @@ def test_a_type_one_singular_home_names_its_leg_and_condition() -> None:
     assert leg == 2
     assert float(m.group(1)) == pytest.approx(float(rep.type1_condition[0, leg - 1]), rel=1e-3)
     assert float(rep.type1_condition[0, leg - 1]) > 100.0
+
+
+# ---------------------------------------------------------------- the results store
+def _rows(store, keys: list[str]) -> list[dict]:  # type: ignore[no-untyped-def]
+    out = []
+    for k in keys:
+        row = dict.fromkeys(store.schema.names)
+        row.update(candidate_id=int(k, 16) % 1000, candidate_key=k, status="ok", reason="")
+        out.append(row)
+    return out
+
+
+def test_store_keeps_one_row_per_key_and_numbers_its_parts(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.store import ResultStore, load_results
+
+    spec = StudySpec.from_dict(small_spec())
+    out = tmp_path / "r.parquet"
+    with ResultStore(out, spec, flush_rows=100) as store:
+        assert store.add(_rows(store, ["00a1", "00a2", "00a1"])) == 2  # twice in one buffer
+        store.flush()
+        assert store.add(_rows(store, ["00a2", "00b3"])) == 1  # once on disk already
+    assert store.written == 3
+    with ResultStore(out, spec, resume=True) as again:
+        assert again.done_keys == {"00a1", "00a2", "00b3"}
+        assert again.add(_rows(again, ["00c4", "00a1"])) == 1
+    names = sorted(p.name[:10] for p in out.glob("part-*.parquet"))
+    assert names == ["part-00000", "part-00001", "part-00002"]  # a part per flush, in order
+    df = load_results(out)
+    assert sorted(df["candidate_key"]) == ["00a1", "00a2", "00b3", "00c4"]
