@@ -254,3 +254,41 @@ def test_store_keeps_one_row_per_key_and_numbers_its_parts(tmp_path) -> None:  #
     assert names == ["part-00000", "part-00001", "part-00002"]  # a part per flush, in order
     df = load_results(out)
     assert sorted(df["candidate_key"]) == ["00a1", "00a2", "00b3", "00c4"]
+
+
+def test_a_part_cut_short_before_its_rename_is_not_a_part(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import os
+
+    from pm_pin.study.store import ResultStore
+
+    spec = StudySpec.from_dict(small_spec())
+    out = tmp_path / "r.parquet"
+    store = ResultStore(out, spec, flush_rows=100)
+    store.add(_rows(store, ["00a1", "00a2"]))
+
+    def killed(src: object, dst: object) -> None:
+        raise KeyboardInterrupt  # the run dies between writing the bytes and the rename
+
+    monkeypatch.setattr(os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        store.flush()
+    monkeypatch.undo()
+    assert list(out.glob("part-*")) == []  # nothing a reader would load
+    # a stale temporary file of such a kill is removed when the run resumes
+    stale = out / ".part-00000-deadbeef.parquet.x1y2.tmp"
+    stale.write_bytes(b"half a part")
+    ResultStore(out, spec, resume=True).close()
+    assert not stale.exists()
+
+
+def test_a_part_is_written_once_flush_rows_are_buffered(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.store import ResultStore
+
+    spec = StudySpec.from_dict(small_spec())
+    out = tmp_path / "r.parquet"
+    store = ResultStore(out, spec, flush_rows=2, flush_seconds=1e9)
+    store.add(_rows(store, ["00a1"]))
+    assert list(out.glob("part-*")) == []
+    store.add(_rows(store, ["00a2"]))
+    assert len(list(out.glob("part-*.parquet"))) == 1  # the second row filled the part
+    store.close()
