@@ -292,3 +292,14 @@ def test_a_part_is_written_once_flush_rows_are_buffered(tmp_path) -> None:  # ty
     store.add(_rows(store, ["00a2"]))
     assert len(list(out.glob("part-*.parquet"))) == 1  # the second row filled the part
     store.close()
+
+
+def test_results_load_in_candidate_order(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.store import ResultStore, load_results
+
+    spec = StudySpec.from_dict(small_spec())
+    out = tmp_path / "r.parquet"
+    with ResultStore(out, spec, flush_rows=1) as store:  # a part per row, last id first
+        for key in ("00ff", "0080", "0001"):
+            store.add(_rows(store, [key]))
+    assert list(load_results(out)["candidate_id"]) == [1, 128, 255]
