@@ -303,3 +303,14 @@ def test_results_load_in_candidate_order(tmp_path) -> None:  # type: ignore[no-u
         for key in ("00ff", "0080", "0001"):
             store.add(_rows(store, [key]))
     assert list(load_results(out)["candidate_id"]) == [1, 128, 255]
+
+
+# ---------------------------------------------------------------- runs
+def test_an_optimiser_run_counts_its_trials_and_the_base(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.run import run_study
+
+    spec = StudySpec.from_dict(small_spec(sampler={"kind": "tpe", "trials": 3, "seed": 1}))
+    run = run_study(spec, tmp_path / "r.parquet", progress=False)
+    assert run.total == 4 and run.evaluated == 4 and run.written == 4  # 3 trials + the base
+    again = run_study(spec, tmp_path / "r.parquet", resume=True, progress=False)
+    assert again.total == 4 and again.skipped == 4 and again.evaluated == 0
