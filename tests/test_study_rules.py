@@ -314,3 +314,32 @@ def test_an_optimiser_run_counts_its_trials_and_the_base(tmp_path) -> None:  # t
     assert run.total == 4 and run.evaluated == 4 and run.written == 4  # 3 trials + the base
     again = run_study(spec, tmp_path / "r.parquet", resume=True, progress=False)
     assert again.total == 4 and again.skipped == 4 and again.evaluated == 0
+
+
+def test_overhead_leaves_out_the_time_lost_workers_cost() -> None:
+    from pm_pin.study.runner import StudyRun
+
+    run = StudyRun("dask", n_workers=2, wall_s=10.0, busy_s=12.0, lost_s=4.0)
+    # 2 workers x 10 s, 4 s of them missing: 16 s of capacity, 12 s of work
+    assert run.overhead_fraction == pytest.approx(0.25)
+    assert StudyRun("x", 1, wall_s=0.0).overhead_fraction == 0.0
+
+
+def test_rows_delivered_twice_are_written_once_and_counted(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.engines import InProcessEngine
+    from pm_pin.study.run import run_study
+    from pm_pin.study.store import load_results
+
+    class Twice(InProcessEngine):
+        """Delivers every batch two times (a retried task whose first result arrived)."""
+
+        def run(self, fn, shared, batches, faults=None, stop=None):  # type: ignore[no-untyped-def]
+            for i, batch in enumerate(batches):
+                result = fn(shared, batch)
+                yield i, result
+                yield i, result
+
+    spec = StudySpec.from_dict(small_spec(sampler={"kind": "sobol", "candidates": 2, "seed": 3}))
+    run = run_study(spec, tmp_path / "r.parquet", Twice(), progress=False)
+    assert run.total == 3 and run.evaluated == 6 and run.written == 3
+    assert len(load_results(tmp_path / "r.parquet")) == 3
