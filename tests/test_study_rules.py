@@ -343,3 +343,25 @@ def test_rows_delivered_twice_are_written_once_and_counted(tmp_path) -> None:  #
     run = run_study(spec, tmp_path / "r.parquet", Twice(), progress=False)
     assert run.total == 3 and run.evaluated == 6 and run.written == 3
     assert len(load_results(tmp_path / "r.parquet")) == 3
+
+
+def test_batches_cover_every_candidate_and_lost_time_counts_retries(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.engines import InProcessEngine
+    from pm_pin.study.run import run_study
+
+    class Faulty(InProcessEngine):
+        """Reports a worker down for 1.5 s and two tasks run again."""
+
+        def run(self, fn, shared, batches, faults=None, stop=None):  # type: ignore[no-untyped-def]
+            yield from super().run(fn, shared, batches, faults, stop)
+            faults.lost_workers.append("tcp://w:1")
+            faults.retried_tasks += 2
+            faults.down_s += 1.5
+
+    spec = StudySpec.from_dict(small_spec(sampler={"kind": "sobol", "candidates": 4, "seed": 3}))
+    run = run_study(spec, tmp_path / "r.parquet", Faulty(), progress=False, batch=2)
+    assert run.total == 5 and run.evaluated == 5  # batches of 2, 2 and 1
+    assert run.n_tasks == 3 and run.batch == 2
+    assert run.lost_workers == ["tcp://w:1"] and run.retried_tasks == 2
+    # each retried task counted at the mean task time
+    assert run.lost_s == pytest.approx(1.5 + 2 * run.busy_s / run.n_tasks)
