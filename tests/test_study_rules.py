@@ -365,3 +365,18 @@ def test_batches_cover_every_candidate_and_lost_time_counts_retries(tmp_path) ->
     assert run.lost_workers == ["tcp://w:1"] and run.retried_tasks == 2
     # each retried task counted at the mean task time
     assert run.lost_s == pytest.approx(1.5 + 2 * run.busy_s / run.n_tasks)
+
+
+def test_status_counts_are_the_rows_statuses(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pm_pin.study.run import run_study
+    from pm_pin.study.store import load_results
+
+    variables = small_spec()["variables"][1:2]  # L from -40 % (does not assemble) to +20 %
+    spec = StudySpec.from_dict(
+        small_spec(variables=variables, sampler={"kind": "grid", "levels": 2})
+    )
+    run = run_study(spec, tmp_path / "r.parquet", progress=False)
+    df = load_results(tmp_path / "r.parquet")
+    assert set(df["reason"]) >= {"does_not_assemble"}
+    assert run.status_counts == {str(k): int(v) for k, v in df["status"].value_counts().items()}
+    assert set(run.status_counts) <= {"ok", "invalid", "error"}
