@@ -308,10 +308,14 @@ def test_results_load_in_candidate_order(tmp_path) -> None:  # type: ignore[no-u
 # ---------------------------------------------------------------- runs
 def test_an_optimiser_run_counts_its_trials_and_the_base(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from pm_pin.study.run import run_study
+    from pm_pin.study.store import load_results
 
     spec = StudySpec.from_dict(small_spec(sampler={"kind": "tpe", "trials": 3, "seed": 1}))
     run = run_study(spec, tmp_path / "r.parquet", progress=False)
     assert run.total == 4 and run.evaluated == 4 and run.written == 4  # 3 trials + the base
+    df = load_results(tmp_path / "r.parquet")
+    assert list(df["candidate_id"]) == [0, 1, 2, 3]  # trial n is candidate n + 1
+    assert list(df["is_base"]) == [True, False, False, False]
     again = run_study(spec, tmp_path / "r.parquet", resume=True, progress=False)
     assert again.total == 4 and again.skipped == 4 and again.evaluated == 0
 
@@ -380,3 +384,55 @@ def test_status_counts_are_the_rows_statuses(tmp_path) -> None:  # type: ignore[
     assert set(df["reason"]) >= {"does_not_assemble"}
     assert run.status_counts == {str(k): int(v) for k, v in df["status"].value_counts().items()}
     assert set(run.status_counts) <= {"ok", "invalid", "error"}
+
+
+# ---------------------------------------------------------------- optimisers
+def test_optimiser_search_space_and_seeds() -> None:
+    from pm_pin.study.optimize import create_study, distributions
+
+    def first_asks(seed: int, kind: str = "nsga2") -> list[dict]:
+        spec = StudySpec.from_dict(small_spec(sampler={"kind": kind, "trials": 4, "seed": seed}))
+        study, dists = create_study(spec), distributions(spec)
+        return [study.ask(dists).params for _ in range(3)]
+
+    spec = StudySpec.from_dict(small_spec(sampler={"kind": "tpe", "trials": 4}))
+    dists = distributions(spec)
+    assert (dists["L_percent"].low, dists["L_percent"].high) == (-40.0, 20.0)
+    assert (dists["rail_twist_deg"].low, dists["rail_twist_deg"].high) == (-8.4, 8.4)
+    assert list(dists["motor"].choices) == ["nema17-17hs19-2004s1", "nema23-23cs22c-400z"]
+    for kind in ("nsga2", "tpe"):
+        assert first_asks(1, kind) == first_asks(1, kind)
+        assert first_asks(1, kind) != first_asks(2, kind)
+
+
+def test_constraint_violations_reach_the_sampler() -> None:
+    from pm_pin.study.optimize import MAX_VIOLATION, _tell, create_study, distributions
+
+    constraints = [
+        {"metric": "sizing_passed", "equals": True},
+        {"metric": "gci", "min": 0.5},
+        {"metric": "peak_force_N", "max": 100.0},
+    ]
+    spec = StudySpec.from_dict(
+        small_spec(constraints=constraints, sampler={"kind": "tpe", "trials": 2})
+    )
+    study, dists = create_study(spec), distributions(spec)
+    row = {
+        "status": "ok",
+        "tilt_cone_deg": 30.0,
+        "gci": 0.4,
+        "sizing_passed": False,
+        "peak_force_N": 50.0,
+    }
+    trial = study.ask(dists)
+    _tell(study, trial, row, spec)
+    assert trial.constraints == {
+        "0_sizing_passed": 1.0,
+        "1_gci": pytest.approx(0.2),
+        "2_peak_force_N": 0.0,
+    }
+    trial = study.ask(dists)
+    _tell(study, trial, {**row, "sizing_passed": True, "peak_force_N": math.nan}, spec)
+    # a constraint metric that could not be computed: the largest violation told
+    assert trial.constraints["0_sizing_passed"] == 0.0
+    assert trial.constraints["2_peak_force_N"] == MAX_VIOLATION
