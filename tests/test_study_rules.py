@@ -436,3 +436,83 @@ def test_constraint_violations_reach_the_sampler() -> None:
     # a constraint metric that could not be computed: the largest violation told
     assert trial.constraints["0_sizing_passed"] == 0.0
     assert trial.constraints["2_peak_force_N"] == MAX_VIOLATION
+
+
+# ---------------------------------------------------------------- the report
+def test_pareto_mask_of_many_rows_against_brute_force() -> None:
+    from pm_pin.study.report import pareto_mask
+
+    rng = np.random.default_rng(2)
+    values = np.round(rng.normal(size=(700, 2)), 1)  # ties and dominated rows in every block
+    signs = np.array([1.0, -1.0])
+    F = values * signs
+    expected = [
+        not any(np.all(F[j] >= F[i]) and np.any(F[j] > F[i]) for j in range(len(F)))
+        for i in range(len(F))
+    ]
+    assert pareto_mask(values, signs).tolist() == expected
+    assert 0 < sum(expected) < 50
+
+
+def _table(rows: list[dict]):  # type: ignore[no-untyped-def]
+    import pandas as pd
+
+    return pd.DataFrame(rows)
+
+
+OBJ = (Objective("gci", "maximize"), Objective("peak_force_N", "minimize"))
+
+
+def test_best_beating_and_balanced_by_hand() -> None:
+    from pm_pin.study.report import _versus, balanced, beating, best_per_objective
+
+    base = {"candidate_id": 0, "status": "ok", "feasible": True, "gci": 0.5, "peak_force_N": 100.0}
+    rows = [
+        base,
+        # ties on gci: the lowest candidate id is the best
+        {"candidate_id": 3, "status": "ok", "feasible": True, "gci": 0.8, "peak_force_N": 90.0},
+        {"candidate_id": 2, "status": "ok", "feasible": True, "gci": 0.8, "peak_force_N": 99.0},
+        # as good as the base on force: does not beat it
+        {"candidate_id": 4, "status": "ok", "feasible": True, "gci": 0.9, "peak_force_N": 100.0},
+        {"candidate_id": 5, "status": "ok", "feasible": True, "gci": 0.6, "peak_force_N": 50.0},
+        {"candidate_id": 6, "status": "ok", "feasible": False, "gci": 2.0, "peak_force_N": 1.0},
+    ]
+    df = _table(rows)
+    best = best_per_objective(df, OBJ)
+    assert int(best["gci"]["candidate_id"]) == 4 and int(best["peak_force_N"]["candidate_id"]) == 5
+    ties = best_per_objective(df[df["candidate_id"] != 4], OBJ)
+    assert int(ties["gci"]["candidate_id"]) == 2
+    win = beating(df, OBJ, df.iloc[0])
+    assert sorted(win["candidate_id"]) == [2, 3, 5]
+    # smallest relative gains: id 3: min(0.6, 0.1); id 2: min(0.6, 0.01); id 5: min(0.2, 0.5)
+    assert int(balanced(win, OBJ, df.iloc[0])["candidate_id"]) == 5
+    text = _versus(df.iloc[4], df.iloc[0], OBJ)
+    assert text == "gci 0.6 (base 0.5, +20.0 %); peak_force_N 50 (base 100, -50.0 %)"
+
+
+def test_a_best_design_file_names_its_own_motor(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import tomllib
+
+    import pandas as pd
+
+    from pm_pin.study.report import _params_toml, objectives_of
+
+    spec = StudySpec.from_dict(small_spec())
+    meta = {"spec": spec.normalized, "name": "small", "spec_hash": spec.hash, "pm_pin_version": "x"}
+    row = pd.Series(
+        {
+            "candidate_id": 7,
+            "candidate_key": "abc",
+            "rail_twist_deg": 2.0,
+            "L_percent": 10.0,
+            "motor": "nema23-23cs22c-400z",
+            "tilt_cone_deg": 30.0,
+            "gci": 0.5,
+        }
+    )
+    text = _params_toml(meta, row, objectives_of(meta), None, "best gci")
+    drive_line = next(line for line in text.splitlines() if line.startswith("# drive:"))
+    assert drive_line.startswith("# drive: motor nema23-23cs22c-400z, screw ")
+    params = tomllib.loads(text)["mechanism"]
+    base = spec.base_params
+    assert params["L_mm"] == pytest.approx(base.L * 1.1 * 1e3)  # +10 % of the base rods
