@@ -516,3 +516,38 @@ def test_a_best_design_file_names_its_own_motor(tmp_path) -> None:  # type: igno
     params = tomllib.loads(text)["mechanism"]
     base = spec.base_params
     assert params["L_mm"] == pytest.approx(base.L * 1.1 * 1e3)  # +10 % of the base rods
+
+
+def test_the_tilt_cone_scans_360_over_the_resolution_azimuths() -> None:
+    from pm_pin.drive import Drive
+    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.workspace import LimitEvaluator, tilt_cone
+    from pm_pin.study.metrics import EvalContext
+    from pm_pin.study.task import Task, WorkspaceSettings
+
+    # WorkspaceSettings: the resolution "also sets the number of azimuths of the
+    # tilt-cone scan (360 / step)". At 30 deg that is 12; which of the paper's three
+    # equal minima the search settles on depends on them, so the azimuth tells.
+    mech = Mechanism()
+    ws = WorkspaceSettings(resolution_deg=30.0)
+    cone, azimuth, _ = EvalContext(mech, Task(workspace=ws), Drive()).tilt_cone
+    ref = tilt_cone(
+        LimitEvaluator(mech, ws.limits),
+        0.0,
+        n_azimuth=12,
+        max_tilt=math.radians(90.0),
+        step=math.radians(ws.ray_step_deg),
+        tol=math.radians(ws.ray_tol_deg),
+        azimuth_tol=math.radians(ws.azimuth_tol_deg),
+    )
+    assert cone == ref[0] and azimuth == ref[1]
+    half = tilt_cone(
+        LimitEvaluator(mech, ws.limits),
+        0.0,
+        n_azimuth=6,
+        max_tilt=math.radians(90.0),
+        step=math.radians(ws.ray_step_deg),
+        tol=math.radians(ws.ray_tol_deg),
+        azimuth_tol=math.radians(ws.azimuth_tol_deg),
+    )
+    assert abs(half[1] - ref[1]) > math.radians(10.0)  # the test can tell 6 from 12
