@@ -204,11 +204,15 @@ def test_cli_exports_load_in_mujoco(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------- variants of the five-bar
 def _five_bar_variant(
-    tmp_path: Path, continuous: bool = False, massless: bool = False, point_mass: bool = False
+    tmp_path: Path,
+    continuous: bool = False,
+    massless: bool = False,
+    point_mass: bool = False,
+    turned: bool = False,
 ) -> Path:
     """The five-bar machine's URDF with its elbows continuous, or its first proximal
-    link without mass or inertia, or with its mass and no inertia (the YAML is copied
-    beside it); returns the URDF."""
+    link without mass or inertia, or with its mass and no inertia, or its first motor's
+    frame turned 0.7 rad about its axis (the YAML is copied beside it); returns the URDF."""
     src = ROOT / "machines" / "five_bar"
     text = (src / "five_bar.urdf").read_text(encoding="utf-8")
     if continuous:
@@ -222,6 +226,10 @@ def _five_bar_variant(
         end = tail.index("</inertial>") + len("</inertial>")
         tail = tail[: tail.index("<inertial>")] + tail[end:]  # no inertial: no mass at all
         text = head + tail
+    if turned:
+        old = '<origin xyz="-0.06 0 0" rpy="0 0 0"/>'
+        assert text.count(old) == 1
+        text = text.replace(old, '<origin xyz="-0.06 0 0" rpy="0 0 0.7"/>')
     if point_mass:
         old = (
             '<inertia ixx="0.00011623249579098775" ixy="0.00011194006861500963" ixz="0" '
@@ -244,10 +252,14 @@ def test_continuous_joints_map_cos_sin_to_their_angle(tmp_path: Path) -> None:
     assert rel < RTOL and residual < 1e-9 and violation < 1e-9
 
 
-def test_a_massless_link_with_an_offset_child_is_merged_exactly(tmp_path: Path) -> None:
+@pytest.mark.parametrize("turned", [False, True])
+def test_a_massless_link_with_an_offset_child_is_merged_exactly(
+    tmp_path: Path, turned: bool
+) -> None:
     import mujoco
 
-    urdf = _five_bar_variant(tmp_path, massless=True)
+    # turned: the merged joint's frame is rotated, so placements no longer commute
+    urdf = _five_bar_variant(tmp_path, massless=True, turned=turned)
     cm = ChainModel.from_files(urdf, urdf.with_suffix(".yaml"), meshes=False)
     assert float(cm.model.inertias[cm.model.getJointId("motor1")].mass) == 0.0
     export = chain_mjcf(cm)
