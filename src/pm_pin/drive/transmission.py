@@ -192,6 +192,11 @@ class AxisDrive:
         """Motor speed [rad/s] for a joint rate [m/s] or [rad/s]."""
         return self.transmission.motor_angle(joint_rate)
 
+    @property
+    def drive_inertia(self) -> float:
+        """Rotor plus transmission inertia at the motor shaft [kg m^2]."""
+        return self.motor.rotor_inertia + self.transmission.inertia
+
     def motor_torque(
         self, effort: ArrayLike, joint_rate: ArrayLike, joint_acceleration: ArrayLike
     ) -> FloatArray:
@@ -201,14 +206,12 @@ class AxisDrive:
         transmission's own inertia times the motor's angular acceleration.
         """
         load = self.transmission.torque(effort, joint_rate)
-        inertia = self.motor.rotor_inertia + self.transmission.inertia
-        return load + inertia * self.transmission.motor_angle(joint_acceleration)
+        return load + self.drive_inertia * self.transmission.motor_angle(joint_acceleration)
 
     def reflected_armature(self) -> float:
         """Rotor plus transmission inertia seen at the joint [kg] or [kg m^2]:
         J (2 pi / lead)^2."""
-        inertia = self.motor.rotor_inertia + self.transmission.inertia
-        return inertia * (2.0 * math.pi / self.transmission.lead) ** 2
+        return self.drive_inertia * (2.0 * math.pi / self.transmission.lead) ** 2
 
     def commanded_effort(
         self, q_cmd: ArrayLike, q: ArrayLike, q_dot: ArrayLike
