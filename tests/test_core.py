@@ -194,8 +194,8 @@ def test_every_joint_kind_matches_pinocchio(rng: np.random.Generator) -> None:
     d = m.createData()
     assert len({m.joints[j].shortname() for j in range(1, m.njoints)}) == 13
     for _ in range(5):
-        q = pin.randomConfiguration(m, -np.ones(m.nq), np.ones(m.nq))
-        q = pin.normalize(m, q)
+        # seeded (pin.randomConfiguration draws from Pinocchio's own, unseeded, generator)
+        q = pin.normalize(m, rng.uniform(-1.0, 1.0, m.nq))
         pin.forwardKinematics(m, d, q)
         pin.computeJointJacobians(m, d, q)
         M = cc.placements(q)
@@ -206,7 +206,8 @@ def test_every_joint_kind_matches_pinocchio(rng: np.random.Generator) -> None:
         G = np.concatenate([cl.jacobian(m, d) for cl in closures])
         c2, G2 = cc.residual_and_jacobian(q)
         np.testing.assert_allclose(c2, c, rtol=0, atol=TIGHT)
-        np.testing.assert_allclose(G2, G, rtol=0, atol=TIGHT)
+        # 1e-12 of the largest entry: a closure row of this 13-joint chain sums many products
+        np.testing.assert_allclose(G2, G, rtol=0, atol=TIGHT * max(1.0, np.abs(G).max()))
         v = rng.normal(0.0, 0.8, m.nv)
         np.testing.assert_allclose(cc.integrate(q, v), pin.integrate(m, q, v), rtol=0, atol=TIGHT)
         for f in ("tip0p", "tip1f"):
