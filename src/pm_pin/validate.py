@@ -112,7 +112,7 @@ def rotations(x: ArrayLike, name: str = "R", tol: float = ROTATION_TOL) -> Float
 
 def rows_are_rotation(rows: list[list[float]], tol: float = ROTATION_TOL) -> bool:
     """True if the 3x3 matrix of plain-float ``rows`` passes :func:`rotations`' check
-    (max |R^T R - I| <= ``tol``, det R > 0); False also for NaN (about 1 us)."""
+    (max |R^T R - I| <= ``tol``, det R > 0); False also for NaN."""
     (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = rows  # columns a, b, c of R
     lo = -tol  # each entry of R^T R - I within [-tol, tol] (False for NaN), no abs or max
     return (
@@ -128,7 +128,7 @@ def rows_are_rotation(rows: list[list[float]], tol: float = ROTATION_TOL) -> boo
 
 def rotation(x: ArrayLike, name: str = "R", tol: float = ROTATION_TOL) -> FloatArray:
     """One rotation matrix (3, 3), checked as :func:`rotations` does; a (3, 3) float array
-    is checked in plain floats (about 1 us instead of numpy's 10)."""
+    is checked in plain floats, faster than numpy for one matrix."""
     if type(x) is np.ndarray and x.shape == (3, 3) and x.dtype == np.float64:
         if rows_are_rotation(x.tolist(), tol):  # else the general check words it
             return x

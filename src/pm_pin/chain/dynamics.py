@@ -202,7 +202,7 @@ class ChainDynamics:
             cmod.setBaumgarteCorrectorParameters(bp)
         self._cdatas = pin.StdVec_RigidConstraintData([c.createData() for c in cms])
         # Python handles on the vector's elements, made once: iterating the StdVec
-        # wraps every element anew (microseconds a step)
+        # wraps every element anew, every step
         self._cdata_list = list(self._cdatas)
         pin.initConstraintDynamics(self.model, self.data, cms, self._cdatas)
         self._drift_views = self._live_translations()
@@ -279,7 +279,7 @@ class ChainDynamics:
         """The live translations of :meth:`_live_translations` as ONE read-only (n, 3)
         view [m], where they lie at one stride in memory (the constraint data are the
         elements of one std::vector): the step loop copies all of them with one
-        assignment (0.3 us a step, against 0.6 us for reading them as floats). None
+        assignment instead of reading them as floats (benchmarks/dynamics.py). None
         otherwise: no views, or addresses not evenly spaced."""
         if not views:
             return None
@@ -300,12 +300,12 @@ class ChainDynamics:
 
         For point ('3d') closures its constraint data hold the error: the vector
         between the two points, in the first contact frame, so its norm is the
-        distance (against 6 us for the residual);
+        distance, without evaluating the residual;
         otherwise the residual of q (``constraintDynamics`` does not leave the
         joint placements in ``data``). The vector is read as the translation of
         c1Mc2, of which Pinocchio's ``contact_placement_error`` is the negative
         (the same squares), through the views of :meth:`_live_translations` where
-        the bindings give them (about 1 us for three closures).
+        the bindings give them.
         """
         views = self._drift_views
         if views is None:

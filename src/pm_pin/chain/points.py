@@ -2,7 +2,7 @@
 
 The solvers evaluate c(q) and G = dc/dq several times per call; through one
 ``updateFramePlacement`` and one ``getFrameJacobian`` per frame, each returning
-a new array, that is ~15 us of Python and bindings for three closures. Here:
+a new array, the Python and the bindings cost far more than the arithmetic. Here:
 
 - c(q): after ``pin.forwardKinematics`` the joint placements oMi live in one
   block of ``data`` (a ``std::vector`` of SE3: 9 doubles of rotation, column
