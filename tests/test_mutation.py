@@ -33,7 +33,7 @@ MUTATE = _tool()
 LIST = MUTATE.load_mutants()
 EQUIVALENT = MUTATE.load_equivalent()
 
-#: The modules the list must cover (issue 18), with at least this many mutants each.
+#: The modules the list must cover (issues 18 and 27), with at least this many mutants each.
 MODULES = {
     "psus/closed_form": 20,
     "psus/model": 8,
@@ -47,6 +47,13 @@ MODULES = {
     "core/psus": 25,
     "export/linuxcnc": 8,
     "cli": 8,
+    # issue 27: every package (at least 10, or one per 50 lines)
+    "planning": 40,
+    "validate": 10,
+    "chain": 80,
+    "calibration": 48,
+    "study": 58,
+    "machine/file": 40,
 }
 
 
@@ -56,7 +63,7 @@ def test_every_snippet_matches_exactly_once() -> None:
 
 
 def test_the_list_covers_every_module() -> None:
-    assert len(LIST.mutants) >= 150
+    assert len(LIST.mutants) >= 350
     counts = {name: 0 for name in MODULES}
     for m in LIST.mutants:
         counts[m.module] = counts.get(m.module, 0) + 1
