@@ -46,6 +46,8 @@ from pm_pin.rotations import exp_so3
 from pm_pin.trajectory import from_rotations, paper_motion, ramp
 
 MECH = pm_pin.Mechanism()
+#: The numpy reference kinematics (the no-compiler path), for the rows that hold it too.
+MECH_PY = pm_pin.Mechanism(backend="python")
 EYE = np.eye(3)
 NOT_ROT = 2.0 * EYE
 REFLECT = np.diag([1.0, 1.0, -1.0])
@@ -330,6 +332,18 @@ MODES: list[Case] = [
         lambda: MECH.fk(S_HOME, rotation_z(np.radians(-13.4))),
         AssemblyModeChange,
         "at 0 % of the way from the guess's own travels",
+    ),
+    (
+        "fk-guess-near-type2-python",  # the numpy reference refuses it the same way
+        lambda: MECH_PY.fk(S_HOME, rotation_z(np.radians(-13.4))),
+        AssemblyModeChange,
+        "at 0 % of the way from the guess's own travels",
+    ),
+    (
+        "fk-batch-guess-near-type2-python",
+        lambda: MECH_PY.fk(np.stack([S_HOME, S_HOME]), rotation_z(np.radians(-13.4))),
+        AssemblyModeChange,
+        "the guess's own travels",
     ),
     (
         "fk-guess-unreachable",

@@ -590,10 +590,11 @@ def test_fk_all_sorts_modes_by_angle_from_home() -> None:
     assert seen_two >= 3
 
 
-def test_newton_steps_longer_than_a_radian_are_cut_to_one() -> None:
+@pytest.mark.parametrize("backend", ["auto", "python"])
+def test_newton_steps_longer_than_a_radian_are_cut_to_one(backend: str) -> None:
     # One Newton step by hand (scipy's matrix exponential) from a guess where the full
     # step would turn the platform by more than 1 rad: the solver takes 1 rad along it.
-    mech = pm_pin.Mechanism()
+    mech = pm_pin.Mechanism(backend=backend)
     g = mech.geometry
     L = g.rod_length
     s = mech.ik(rotation_xyz(0.1, -0.05, 0.08))
