@@ -18,35 +18,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_chain_robots import FILES
 
 from pm_pin.chain import ChainModel
 from pm_pin.core import available
 from pm_pin.errors import PmPinError
 
 DATA = Path(__file__).resolve().parent / "data"
-#: Robot -> (URDF, YAML) under tests/data (YAML None: robot.yaml beside the URDF).
-ROBOTS = {
-    "5bar_linkage": ("example_parallel_robots/5bar_linkage/robot.urdf", None),
-    "5bar_linkage_iso3d": ("example_parallel_robots/5bar_linkage_iso3d/robot.urdf", None),
-    "5bar_linkage_iso6d": ("example_parallel_robots/5bar_linkage_iso6d/robot.urdf", None),
-    "battobot_6d": ("example_parallel_robots/battobot_6d/robot.urdf", None),
-    "cassie_like": ("example_parallel_robots/cassie_like/robot.urdf", None),
-    "digit_like": ("example_parallel_robots/digit_like/robot.urdf", None),
-    "digit_like_2legs": ("example_parallel_robots/digit_like_2legs/robot.urdf", None),
-    "digit_like_2legs_6D": ("example_parallel_robots/digit_like_2legs_6D/robot.urdf", None),
-    "digit_like_2legs_old": ("example_parallel_robots/digit_like_2legs_old/robot.urdf", None),
-    "disney_like": ("example_parallel_robots/disney_like/robot.urdf", None),
-    "old/digit_like_2legs": ("example_parallel_robots/old/digit_like_2legs/robot.urdf", None),
-    "robot_delta": ("example_parallel_robots/robot_delta/robot.urdf", None),
-    "talos_like": ("example_parallel_robots/talos_like/robot.urdf", None),
-    "true_talos_2_legs": ("example_parallel_robots/true_talos_2_legs/talos_full_v2.urdf", None),
-    "wl16_like": ("example_parallel_robots/wl16_like/robot.urdf", None),
-    "own/four_bar": ("own/four_bar/robot.urdf", None),
-    "own/four_bar_shared": ("own/four_bar_shared/robot.urdf", None),
-    "own/agile_eye": ("own/agile_eye/robot.urdf", None),
-    "own/stewart": ("own/stewart/robot.urdf", None),
-    "own/stewart_sps": ("own/stewart/robot.urdf", "own/stewart/stewart_sps.yaml"),
-}
+#: Robot -> (URDF, YAML) under tests/data (YAML None: robot.yaml beside the URDF): every
+#: robot of the robots' tests, and the four-bar whose joints and links share names.
+ROBOTS = {**FILES, "own/four_bar_shared": ("own/four_bar_shared/robot.urdf", None)}
 #: robot_delta: from home, FK at QA6 landed in another assembly mode (1.76 mm away at the
 #: effector) once FK at QA0 and QA5 had run before it (issue 22).
 QA0 = np.array([-0.0549982, 0.1697506])
