@@ -304,3 +304,20 @@ def output_folder(path: str, flag: str) -> bool:
     if p.exists() and not p.is_dir():
         raise UsageError(f"{flag} {path}: exists and is not a folder")
     return not p.exists()
+
+
+def add_sweep_flags(p: argparse.ArgumentParser) -> None:
+    """``--sweep`` and its amplitudes, for the commands that draw a chain (``view``)."""
+    p.add_argument("--sweep", action="store_true", help="animate each actuator in turn around home")
+    p.add_argument(
+        "--amplitude-deg",
+        type=float,
+        default=math.degrees(0.2),
+        help="sweep amplitude of revolute actuators [deg] (default 11.46: 0.2 rad)",
+    )
+    p.add_argument(
+        "--amplitude-mm",
+        type=float,
+        default=20.0,
+        help="sweep amplitude of prismatic actuators [mm] (default 20)",
+    )

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pm_pin.cli._common import Parser, UsageError, finite, wrote
+from pm_pin.cli._common import Parser, UsageError, add_sweep_flags, finite, wrote
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.chain.model import ChainModel
@@ -289,19 +289,7 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     p = csub.add_parser("view", help="meshcat view: live, or a self-contained HTML file")
     _common(p, meshes=True)
     p.add_argument("--html", metavar="FILE", help="write an offline HTML page instead")
-    p.add_argument("--sweep", action="store_true", help="animate each actuator in turn around home")
-    p.add_argument(
-        "--amplitude-deg",
-        type=float,
-        default=math.degrees(0.2),
-        help="sweep amplitude of revolute actuators [deg] (default 11.46: 0.2 rad)",
-    )
-    p.add_argument(
-        "--amplitude-mm",
-        type=float,
-        default=20.0,
-        help="sweep amplitude of prismatic actuators [mm] (default 20)",
-    )
+    add_sweep_flags(p)
     p.set_defaults(func=_cmd_view)
 
     from pm_pin.cli.machine import register_chain_export

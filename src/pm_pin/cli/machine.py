@@ -19,7 +19,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pm_pin.cli._common import Parser, UsageError, finite, output_file, status, wrote
+from pm_pin.cli._common import (
+    Parser,
+    UsageError,
+    add_sweep_flags,
+    finite,
+    output_file,
+    status,
+    wrote,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
@@ -304,19 +312,7 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     p = msub.add_parser("view", help="a self-contained meshcat HTML page of the machine")
     common(p, json_flag=False)
     p.add_argument("--html", required=True, metavar="FILE", help="the HTML file to write")
-    p.add_argument("--sweep", action="store_true", help="animate each actuator in turn around home")
-    p.add_argument(
-        "--amplitude-deg",
-        type=float,
-        default=math.degrees(0.2),
-        help="sweep amplitude of revolute actuators [deg] (default 11.46: 0.2 rad)",
-    )
-    p.add_argument(
-        "--amplitude-mm",
-        type=float,
-        default=20.0,
-        help="sweep amplitude of prismatic actuators [mm] (default 20)",
-    )
+    add_sweep_flags(p)
     p.set_defaults(func=_cmd_view)
 
     p = msub.add_parser("export", help="write the machine for another tool (mjcf: MuJoCo)")
