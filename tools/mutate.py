@@ -50,11 +50,14 @@ from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 PACKAGE = SRC / "pm_pin"
 MUTANTS_FILE = ROOT / "tools" / "mutants.toml"
+#: More lists, one per package, read after MUTANTS_FILE (same layout; kinds come from it).
+MUTANTS_DIR = ROOT / "tools" / "mutants"
 EQUIVALENT_FILE = ROOT / "tests" / "EQUIVALENT_MUTANTS.md"
 
 #: Test files that never count as a kill: they fail when the source text changes
@@ -124,42 +127,54 @@ class MutantList:
     mutants: list[Mutant]
 
 
-def load_mutants(path: Path = MUTANTS_FILE) -> MutantList:
-    """Read and validate the mutant list (unique ids, known kinds, a module per file)."""
-    data = tomllib.loads(path.read_text(encoding="utf-8"))
-    kinds = tuple(data["kinds"])
-    modules = {
-        name: Module(name, tuple(spec["files"]), tuple(spec["tests"]))
-        for name, spec in data["module"].items()
-    }
+def _read_lists(path: Path, more: Path | None) -> list[tuple[Path, dict[str, Any]]]:
+    files = [path] + (sorted(more.glob("*.toml")) if more is not None and more.is_dir() else [])
+    return [(f, tomllib.loads(f.read_text(encoding="utf-8"))) for f in files]
+
+
+def load_mutants(path: Path = MUTANTS_FILE, more: Path | None = MUTANTS_DIR) -> MutantList:
+    """Read and validate the mutant list (unique ids, known kinds, a module per file).
+
+    The list is ``path`` and then every ``*.toml`` of the folder ``more`` in name order;
+    each may define modules and mutants, and ``kinds`` is taken from ``path``.
+    """
+    lists = _read_lists(path, more)
+    kinds = tuple(lists[0][1]["kinds"])
+    modules: dict[str, Module] = {}
+    for f, data in lists:
+        for name, spec in data.get("module", {}).items():
+            if name in modules:
+                raise ValueError(f"{f}: module {name!r} is defined twice")
+            modules[name] = Module(name, tuple(spec["files"]), tuple(spec["tests"]))
     mutants: list[Mutant] = []
     seen: set[str] = set()
-    for raw in data["mutant"]:
-        mid = raw["id"]
-        if mid in seen:
-            raise ValueError(f"{path}: mutant id {mid!r} is used twice")
-        seen.add(mid)
-        if raw["kind"] not in kinds:
-            raise ValueError(f"{path}: mutant {mid!r} has unknown kind {raw['kind']!r}")
-        if raw["find"] == raw["replace"]:
-            raise ValueError(f"{path}: mutant {mid!r} replaces its snippet by itself")
-        owners = sorted(modules.values(), key=lambda m: -m.covers(raw["file"]))
-        if not owners or owners[0].covers(raw["file"]) == 0:
-            raise ValueError(f"{path}: no module covers {raw['file']!r} (mutant {mid!r})")
-        module = owners[0]
-        tests = tuple(raw.get("tests", module.tests))
-        mutants.append(
-            Mutant(
-                mid,
-                raw["file"],
-                raw["kind"],
-                raw["find"],
-                raw["replace"],
-                module.name,
-                tests,
-                raw.get("note", ""),
+    for path, data in lists:
+        for raw in data.get("mutant", []):
+            mid = raw["id"]
+            if mid in seen:
+                raise ValueError(f"{path}: mutant id {mid!r} is used twice")
+            seen.add(mid)
+            if raw["kind"] not in kinds:
+                raise ValueError(f"{path}: mutant {mid!r} has unknown kind {raw['kind']!r}")
+            if raw["find"] == raw["replace"]:
+                raise ValueError(f"{path}: mutant {mid!r} replaces its snippet by itself")
+            owners = sorted(modules.values(), key=lambda m: -m.covers(raw["file"]))
+            if not owners or owners[0].covers(raw["file"]) == 0:
+                raise ValueError(f"{path}: no module covers {raw['file']!r} (mutant {mid!r})")
+            module = owners[0]
+            tests = tuple(raw.get("tests", module.tests))
+            mutants.append(
+                Mutant(
+                    mid,
+                    raw["file"],
+                    raw["kind"],
+                    raw["find"],
+                    raw["replace"],
+                    module.name,
+                    tests,
+                    raw.get("note", ""),
+                )
             )
-        )
     return MutantList(kinds, modules, mutants)
 
 
