@@ -665,9 +665,11 @@ class CoreChain:
         tol: float = DEFAULT_TOL,
         max_iter: int = 50,
         keep_mode: bool = True,
+        check_rotation: bool = True,
     ) -> BatchResult:
         """IK of one frame at N targets: ``positions`` (N, 3) [m] and/or ``rotations``
-        (N, 3, 3), in one compiled call (guesses as :meth:`fk_batch`)."""
+        (N, 3, 3), in one compiled call (guesses as :meth:`fk_batch`). ``check_rotation``
+        False: a target rotation is not checked (as :meth:`solve_ik`'s)."""
         P = None if positions is None else np.asarray(positions, dtype=float).reshape(-1, 3)
         R = None if rotations is None else np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
         sizes = {len(a) for a in (P, R) if a is not None}
@@ -686,7 +688,7 @@ class CoreChain:
         g, stride = self._batch_guesses(guess, n)
         q = np.empty((max(n, 1), self.nq))
         reps = np.zeros(max(n, 1), _REPORT_DTYPE)
-        opt = self._options(tol, max_iter, keep_mode)
+        opt = self._options(tol, max_iter, keep_mode, check_rotation)
         self._fn["pmc_ik_batch"](
             self._mp, n, _ptr(tasks), _ptr(g), stride, int(path), ctypes.addressof(opt),
             self._wp, self._iwp, _ptr(q), _ptr(reps),

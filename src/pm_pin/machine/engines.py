@@ -25,6 +25,7 @@ the same numbers ``pm-pin size`` and ``pm-pin plan`` have always used.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +33,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pm_pin.chain.dynamics import ChainDynamics
+from pm_pin.core.chain import BAD_INPUT
 from pm_pin.errors import ConvergenceError
 from pm_pin.machine.protocol import (
     ActuatorMotion,
@@ -54,6 +56,34 @@ def _cond(M: FloatArray) -> float:
     if not sv.size or sv[-1] <= 1e-14 * max(sv[0], 1e-300):
         return math.inf
     return float(sv[0] / sv[-1])
+
+
+def _cond_stack(M: FloatArray) -> FloatArray:
+    """:func:`_cond` of each of N matrices (N, r, c), their SVDs stacked in one call."""
+    if M.shape[1] == 0 or M.shape[2] == 0:
+        return np.full(len(M), math.inf)
+    sv = np.linalg.svd(M, compute_uv=False)
+    big, small = sv[:, 0], sv[:, -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = big / small
+    return np.where(small <= 1e-14 * np.maximum(big, 1e-300), math.inf, out)
+
+
+def _det_sign(M: FloatArray) -> NDArray[np.int8]:
+    """sign det of each of N square matrices (N, n, n)."""
+    return np.sign(np.linalg.det(M)).astype(np.int8)
+
+
+@dataclass(frozen=True)
+class _Kinematics:
+    """Per sample of one batch of solved poses: [G_indep; J_task] (N, n_rows, nv), the full
+    closure Jacobian G (N, n_constraints, nv), NaN where unsolved, and V (N, nv, na) or
+    None (see :meth:`ChainEngine._velocity_maps`). ``Q`` is the array they belong to."""
+
+    Q: FloatArray
+    A: FloatArray
+    G: FloatArray
+    V: FloatArray | None
 
 
 class ChainEngine:
@@ -79,6 +109,7 @@ class ChainEngine:
         self._twist_rows = self._pos_rows + ([3, 4, 5] if self._rotation else [])
         self._rows = self.cm.independent_rows
         self._cache: tuple[bytes, FloatArray, BoolArray] | None = None
+        self._kin: _Kinematics | None = None  # [G; J], G, V of the cached poses
 
     def units(self) -> list[str]:
         """Display unit per actuator."""
@@ -94,6 +125,10 @@ class ChainEngine:
         key = position.tobytes() + R.tobytes()
         if self._cache is not None and self._cache[0] == key:
             return self._cache[1], self._cache[2]
+        batch = self._solve_q_batch(position, R)
+        if batch is not None:
+            self._cache, self._kin = (key, *batch), None
+            return batch
         m = self.machine
         rest = m._rest_position
         Q = np.full((len(position), self.cm.nq), np.nan)
@@ -114,8 +149,36 @@ class ChainEngine:
             except ConvergenceError:
                 continue
             Q[n], ok[n], guess = q, True, q
-        self._cache = (key, Q, ok)
+        self._cache, self._kin = (key, Q, ok), None
         return Q, ok
+
+    def _solve_q_batch(
+        self, position: FloatArray, R: FloatArray
+    ) -> tuple[FloatArray, BoolArray] | None:
+        """:meth:`_solve_q` in one call of the compiled core (``CoreChain.ik_batch``, each
+        sample from the last solution, the first from home: the same solves as the loop's
+        ``ChainModel.ik``), or None where the loop must answer (no core, a tool frame it
+        does not name, or a target it refuses as not finite)."""
+        core, m, n = self.cm._core, self.machine, len(position)
+        if core is None or n == 0 or m.tool_frame not in core.frames:
+            return None
+        P = None
+        if self._pos_rows:
+            P = np.tile(m._rest_position, (n, 1))
+            P[:, self._pos_rows] = position[:, self._pos_rows]
+        res = core.ik_batch(
+            m.tool_frame,
+            P,
+            R if self._rotation else None,
+            guess=np.asarray(self.cm.q_home, dtype=float),
+            path=True,
+            tol=1e-12,
+            check_rotation=False,
+        )
+        if np.any(res.status == BAD_INPUT):
+            return None
+        ok = res.ok
+        return np.where(ok[:, None], res.q, np.nan), ok
 
     def ik_poses(self, position: FloatArray, R: FloatArray) -> tuple[FloatArray, BoolArray]:
         """Machine values (N, na) of N poses (NaN where unsolved) and the mask."""
@@ -155,10 +218,47 @@ class ChainEngine:
             n, "unreachable", "the tool frame pose is out of reach (no closed-loop IK solution)"
         )
 
+    def _kinematics(self, Q: FloatArray, ok: BoolArray) -> _Kinematics:
+        """[G; J], G and V at the solved rows of Q (kept for the same poses: a path's
+        three passes of :func:`~pm_pin.machine.protocol.path_efforts` and its checks
+        share them). V is None where a passive block cannot be solved in one batch."""
+        kin = self._kin
+        if kin is not None and kin.Q is Q:
+            return kin
+        cm, n = self.cm, len(Q)
+        A = np.full((n, len(self._rows) + len(self._twist_rows), cm.nv), np.nan)
+        G = np.full((n, cm.n_constraints, cm.nv), np.nan)
+        for k in np.flatnonzero(ok):
+            A[k], G[k] = self._system(Q[k])
+        self._kin = _Kinematics(Q, A, G, self._velocity_maps(G[ok]) if np.all(ok) else None)
+        return self._kin
+
+    def _velocity_maps(self, G: FloatArray) -> FloatArray | None:
+        """V (N, nv, na) of N closure Jacobians (``ChainModel._velocity_map`` of each, its
+        square solves stacked in one), or None where a passive block is not square or is
+        singular (then the per-sample path answers, with its own error)."""
+        cm, na = self.cm, self.n_actuated
+        V = np.zeros((len(G), cm.nv, na))
+        V[:, cm.idx_actuated, np.arange(na)] = 1.0
+        if not cm.closures:
+            return V
+        Gi = G[:, cm.independent_rows] if cm.redundant_rows else G
+        Gp, Ga = Gi[:, :, cm.idx_passive], Gi[:, :, cm.idx_actuated]
+        if Gp.shape[1] != Gp.shape[2] or Gp.shape[1] == 0:
+            return None
+        try:
+            V[:, cm.idx_passive] = -np.linalg.solve(Gp, Ga)
+        except np.linalg.LinAlgError:
+            return None
+        return V
+
     def joint_states(
         self, poses: PoseMotion
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """q (N, nq), v and a (N, nv) closing every loop, and V (N, nv, na) (module docstring).
+
+        The N square systems are solved stacked; the drift terms are evaluated only at
+        samples that move (at v = 0 both are zero).
 
         Raises:
             InfeasibleMotion: a pose out of reach, or [G; J] singular.
@@ -167,6 +267,31 @@ class ChainEngine:
         if not np.all(ok):
             raise self._first_bad(ok)
         xd, xdd = poses.twist_rows(self._pos_rows, self._rotation)
+        kin = self._kinematics(Q, ok)
+        A, V = kin.A, kin.V
+        if V is None or len(Q) == 0 or A.shape[1] != A.shape[2]:
+            return self._joint_states_each(Q, xd, xdd)
+        cm, nc = self.cm, len(self._rows)
+        rhs = np.concatenate([np.zeros((len(Q), nc)), xd], axis=1)
+        try:
+            v = np.linalg.solve(A, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            return self._joint_states_each(Q, xd, xdd)
+        rhs_a = np.concatenate([np.zeros((len(Q), nc)), xdd], axis=1)
+        for k in np.flatnonzero(np.any(v != 0.0, axis=1)):
+            gamma = cm.constraint_drift(Q[k], v[k])  # forward kinematics of (q, v, 0) in data
+            acc = pin.getFrameClassicalAcceleration(cm.model, cm.data, self._fid, _LWA)
+            drift = np.concatenate([acc.linear, acc.angular])[self._twist_rows]
+            rhs_a[k, :nc] = -gamma[self._rows]
+            rhs_a[k, nc:] -= drift
+        a = np.linalg.solve(A, rhs_a[..., None])[..., 0]
+        return Q, v, a, V
+
+    def _joint_states_each(
+        self, Q: FloatArray, xd: FloatArray, xdd: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`joint_states` sample by sample (non-square systems, or a singular one:
+        the first sample that fails raises)."""
         cm, n, na = self.cm, len(Q), self.n_actuated
         nv, nc = cm.nv, len(self._rows)
         v_all = np.empty((n, nv))
@@ -207,13 +332,14 @@ class ChainEngine:
         k1 = np.full(n, math.inf)
         k2 = np.full(n, math.inf)
         sign = np.zeros(n, dtype=np.int8)
-        for k in np.flatnonzero(ok):
-            A, G = self._system(Q[k])
-            k1[k] = _cond(A)
-            Gp = G[self._rows][:, self.cm.idx_passive]
-            k2[k] = _cond(Gp)
-            if Gp.shape[0] == Gp.shape[1]:
-                sign[k] = int(np.sign(np.linalg.det(Gp)))
+        if not np.any(ok):
+            return Conditioning(k1, k2, sign)
+        kin = self._kinematics(Q, ok)
+        Gp = kin.G[ok][:, self._rows][:, :, self.cm.idx_passive]
+        k1[ok] = _cond_stack(kin.A[ok])
+        k2[ok] = _cond_stack(Gp)
+        if Gp.shape[1] == Gp.shape[2]:
+            sign[ok] = _det_sign(Gp)
         return Conditioning(k1, k2, sign)
 
     def actuation_jacobian(self, position: FloatArray, R: FloatArray) -> FloatArray:
@@ -224,9 +350,17 @@ class ChainEngine:
         nc, nt = len(self._rows), len(self._twist_rows)
         out = np.empty((len(Q), self.n_actuated, nt))
         rhs = np.concatenate([np.zeros((nc, nt)), np.eye(nt)])
-        for k, q in enumerate(Q):
-            A, _ = self._system(q)
-            X = np.linalg.solve(A, rhs) if A.shape[0] == A.shape[1] else np.linalg.pinv(A) @ rhs
+        A = self._kinematics(Q, ok).A
+        if len(Q) and A.shape[1] == A.shape[2]:
+            try:
+                return np.linalg.solve(A, np.broadcast_to(rhs, (len(Q), *rhs.shape)))[
+                    :, self.cm.idx_actuated
+                ]
+            except np.linalg.LinAlgError:
+                pass  # a singular sample: each on its own (np.linalg.solve raises there)
+        for k in range(len(Q)):
+            Ak = A[k]
+            X = np.linalg.solve(Ak, rhs) if Ak.shape[0] == Ak.shape[1] else np.linalg.pinv(Ak) @ rhs
             out[k] = X[self.cm.idx_actuated]
         return out
 
