@@ -77,20 +77,18 @@ def workspace() -> None:
     delta = ChainEngine(Machine.load(ROOT / "kossel_delta" / "kossel_delta.toml"))
     sl = ws.default_slices(delta, span=0.16, step=0.001, levels=(0.0,))[0]
     t0 = time.perf_counter()
-    m = ws.map_slice(delta, sl)
+    ws.map_slice(delta, sl)
     t_map = time.perf_counter() - t0
-    # the floor: the same Newton solves from the same neighbours' solutions, nothing else
+    # the floor: the compiled grid walk alone (the same Newton solves, nothing measured)
     P, R = ws.task_poses(delta, ws._slice_task(delta, sl).reshape(-1, 3))
-    ok = (m.cause != ws.Cause.NO_ASSEMBLY).ravel()
-    q = np.asarray(delta.cm.q_home)
+    shape = (len(sl.v), len(sl.u))
     t0 = time.perf_counter()
-    for p, r in zip(P[ok], R[ok], strict=True):
-        sol = delta.solve_pose(p, r, q)
-        q = q if sol is None else sol
+    solved = delta.solve_grid(P.reshape(*shape, 3), R.reshape(*shape, 3, 3))
     t_newton = time.perf_counter() - t0
+    n_ok = -1 if solved is None else int(solved.sum())
     print(
         f"kossel_delta: workspace map of {sl.n_points} task points {t_map:.1f} s (goal 5); "
-        f"its {int(ok.sum())} solvable points' Newton solves alone {t_newton:.1f} s"
+        f"its grid's Newton walk alone ({n_ok} solved) {t_newton:.1f} s"
     )
     paper = PaperEngine(Mechanism())
     sl = ws.default_slices(paper, span_angle=math.radians(40.0), step_angle=math.radians(0.253))[0]

@@ -54,6 +54,9 @@ MODULES = {
     "calibration": 48,
     "study": 58,
     "machine/file": 40,
+    "machine/engines": 20,
+    "machine/workspace": 12,
+    "planning/machine_topp": 10,
 }
 
 

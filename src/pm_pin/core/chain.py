@@ -114,6 +114,7 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "pmc_ik": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
     "pmc_fk_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_ik_grid": (_int, [_vp, _int, _int, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
 }
 
 
@@ -691,6 +692,69 @@ class CoreChain:
         opt = self._options(tol, max_iter, keep_mode, check_rotation)
         self._fn["pmc_ik_batch"](
             self._mp, n, _ptr(tasks), _ptr(g), stride, int(path), ctypes.addressof(opt),
+            self._wp, self._iwp, _ptr(q), _ptr(reps),
+        )  # fmt: skip
+        return self._batch_result(q[:n], reps[:n])
+
+
+    @property
+    def has_grid(self) -> bool:
+        """Whether the loaded library has :meth:`ik_grid` (a build older than it has not)."""
+        return "pmc_ik_grid" in self._fn
+
+    def ik_grid(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        positions: ArrayLike | None,
+        rotations: ArrayLike | None,
+        guess: ArrayLike | None = None,
+        tol: float = DEFAULT_TOL,
+        max_iter: int = 20,
+    ) -> BatchResult:
+        """IK of one frame over a grid of (nrow, ncol) targets, in one compiled call:
+        ``positions`` (nrow, ncol, 3) [m] and/or ``rotations`` (nrow, ncol, 3, 3).
+
+        Newton alone from a neighbour's solution (no continuation, no working-mode
+        check), the grid walked row by row, boustrophedon (even rows by increasing
+        column): each point from the previous point of its row where that converged,
+        else from the point of the row before, else from the nearest converged point of
+        the three rows before and its own (squared grid distance, first found), else
+        from ``guess`` (default home). The result is a function of the arguments (the
+        walk is fixed). Rotations are not checked. ``q`` etc. are (nrow * ncol, ...),
+        row-major; status 0 converged, 1 not, 3 a target not finite.
+
+        Raises:
+            RuntimeError: the loaded library predates this call (rebuild pm_pin).
+        """
+        fn = self._fn.get("pmc_ik_grid")
+        if fn is None:
+            raise RuntimeError("the compiled core has no pmc_ik_grid: rebuild pm_pin")
+        P = None if positions is None else np.asarray(positions, dtype=float)
+        R = None if rotations is None else np.asarray(rotations, dtype=float)
+        ref = P if P is not None else R
+        if ref is None or ref.ndim < 3:
+            raise InvalidArgument("positions, rotations", "give a grid of positions or rotations")
+        nrow, ncol = ref.shape[:2]
+        if (P is not None and P.shape != (nrow, ncol, 3)) or (
+            R is not None and R.shape != (nrow, ncol, 3, 3)
+        ):
+            raise InvalidArgument("positions, rotations", "must share one (nrow, ncol) grid")
+        n = nrow * ncol
+        joint, placement = self._frame(frame)
+        tasks = np.zeros(max(n, 1), _TASK_DTYPE)
+        tasks["kind"] = _TASKS[(P is not None, R is not None)]
+        tasks["joint"] = joint
+        tasks["frame"] = placement
+        if P is not None:
+            tasks["position"][:n] = P.reshape(-1, 3)
+        if R is not None:
+            tasks["rotation"][:n] = R.reshape(-1, 9)
+        g = self._checked(self._guess(guess), (self.nq,), "guess")
+        q = np.empty((max(n, 1), self.nq))
+        reps = np.zeros(max(n, 1), _REPORT_DTYPE)
+        opt = self._options(tol, max_iter, False, False)
+        fn(
+            self._mp, nrow, ncol, _ptr(tasks), _ptr(g), ctypes.addressof(opt),
             self._wp, self._iwp, _ptr(q), _ptr(reps),
         )  # fmt: skip
         return self._batch_result(q[:n], reps[:n])

@@ -186,4 +186,15 @@ PMC_API int pmc_ik_batch(const pmc_model *m, int n, const pmc_task *tasks, const
                          int guess_stride, int path, const pmc_options *opt, double *work,
                          int *iwork, double *q, pmc_report *reps);
 
+/* IK of a grid of nrow x ncol targets (tasks[i * ncol + j]) by Newton alone (no
+ * continuation, no working-mode check; opt's tol and max_iter), walked row by row,
+ * boustrophedon (even rows by increasing j): each point from the previous point of its row
+ * where that converged, else from the point of row i - 1 where that did, else from the
+ * nearest converged point of rows i - 3 .. i (squared grid distance, the first found by
+ * rows then columns), else from home (nq). reps[k].status: PMC_OK, PMC_NO_CONVERGENCE
+ * or PMC_BAD_INPUT (not finite). Returns the number of points not converged. */
+PMC_API int pmc_ik_grid(const pmc_model *m, int nrow, int ncol, const pmc_task *tasks,
+                        const double *home, const pmc_options *opt, double *work, int *iwork,
+                        double *q, pmc_report *reps);
+
 #endif /* PMC_H */

@@ -830,3 +830,76 @@ PMC_API int pmc_ik_batch(const pmc_model *m, int n, const pmc_task *tasks, const
     }
     return failed;
 }
+
+/* ------------------------------------------------------------------ IK of a grid */
+/* The index of the converged point of rows r0 .. i nearest (i, j) in squared grid
+ * distance (the first found, rows then columns ascending), or -1 where none is. */
+static int nearest_solved(const pmc_report *reps, int ncol, int r0, int i, int j)
+{
+    int best = -1;
+    long dist = -1;
+    for (int ii = r0; ii <= i; ++ii)
+        for (int jj = 0; jj < ncol; ++jj) {
+            int k = ii * ncol + jj;
+            long d = (long)(ii - i) * (ii - i) + (long)(jj - j) * (jj - j);
+            if (reps[k].status == PMC_OK && (best < 0 || d < dist)) {
+                best = k;
+                dist = d;
+            }
+        }
+    return best;
+}
+
+PMC_API int pmc_ik_grid(const pmc_model *m, int nrow, int ncol, const pmc_task *tasks,
+                        const double *home, const pmc_options *opt, double *work, int *iwork,
+                        double *q, pmc_report *reps)
+{
+    ws w;
+    int n = nrow * ncol, failed = 0, nq = m->nq;
+    for (int k = 0; k < n; ++k) { /* not visited yet: not a guess */
+        memset(reps + k, 0, sizeof(pmc_report));
+        reps[k].status = PMC_NO_CONVERGENCE;
+        reps[k].residual = NAN;
+    }
+    if (pmc_check(m) != PMC_MODEL_OK) {
+        for (int k = 0; k < n; ++k)
+            reps[k].status = PMC_BAD_MODEL;
+        return n;
+    }
+    carve(&w, m, work, iwork);
+    for (int i = 0; i < nrow; ++i) {
+        int prev = -1; /* the previous point of this row, where it converged */
+        for (int t = 0; t < ncol; ++t) {
+            int j = i % 2 == 0 ? t : ncol - 1 - t, k = i * ncol + j, from = prev;
+            if (from < 0 && i > 0 && reps[k - ncol].status == PMC_OK)
+                from = k - ncol;
+            if (from < 0)
+                from = nearest_solved(reps, ncol, i > 3 ? i - 3 : 0, i, j);
+            const double *g = from < 0 ? home : q + (size_t)from * nq;
+            const pmc_task *task = tasks + k;
+            double *qk = q + (size_t)k * nq;
+            pmc_report *rep = reps + k;
+            int iters = 0;
+            double res = NAN;
+            memcpy(qk, g, (size_t)nq * sizeof(double));
+            prev = -1;
+            if (!all_finite(g, nq) || !all_finite(task->position, 3) ||
+                !all_finite(task->rotation, 9) || !all_finite(task->frame, 12) ||
+                task->joint < 0 || task->joint >= m->njoints || task_nrows(task) == 0) {
+                rep->status = PMC_BAD_INPUT;
+                ++failed;
+                continue;
+            }
+            setup_rows(&w, task, 0);
+            int conv = newton(&w, qk, opt->tol, opt->max_iter, 0, 0, 0, &iters, &res);
+            rep->iterations = iters;
+            rep->residual = res;
+            rep->status = conv ? PMC_OK : PMC_NO_CONVERGENCE;
+            if (conv)
+                prev = k;
+            else
+                ++failed;
+        }
+    }
+    return failed;
+}

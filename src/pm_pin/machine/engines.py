@@ -110,6 +110,7 @@ class ChainEngine:
         self._rows = self.cm.independent_rows
         self._cache: tuple[bytes, FloatArray, BoolArray] | None = None
         self._kin: _Kinematics | None = None  # [G; J], G, V of the cached poses
+        self.grid_q: FloatArray = np.zeros((0, 0, self.cm.nq))  # the last solve_grid's q
 
     def units(self) -> list[str]:
         """Display unit per actuator."""
@@ -414,6 +415,74 @@ class ChainEngine:
             sv = np.linalg.svd(X[self.cm.idx_actuated], compute_uv=False)
             inv = float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
         qa = q[self.cm._idx_actuated_q] + self.machine._offset
+        return qa, k1, k2, s2, s1, inv
+
+    def solve_grid(self, P: FloatArray, R: FloatArray, max_iter: int = 20) -> BoolArray | None:
+        """:meth:`solve_pose` over a grid of poses (P (nv, nu, 3), R (nv, nu, 3, 3)) walked
+        as :mod:`pm_pin.machine.workspace` walks it, in one call of the compiled core
+        (``CoreChain.ik_grid``); None where the core cannot (then the caller walks it).
+
+        Returns:
+            The mask (nv, nu) of solved points; their q are in :attr:`grid_q` (nv, nu, nq).
+        """
+        core, m = self.cm._core, self.machine
+        if core is None or not core.has_grid or m.tool_frame not in core.frames:
+            return None
+        nv, nu = P.shape[:2]
+        pos = None
+        if self._pos_rows:
+            pos = np.broadcast_to(m._rest_position, (nv, nu, 3)).copy()
+            pos[..., self._pos_rows] = P[..., self._pos_rows]
+        res = core.ik_grid(
+            m.tool_frame,
+            pos,
+            R if self._rotation else None,
+            np.asarray(self.cm.q_home, dtype=float),
+            1e-12,
+            max_iter,
+        )
+        self.grid_q = res.q.reshape(nv, nu, self.cm.nq)
+        return res.ok.reshape(nv, nu)
+
+    def pose_measures_batch(
+        self, Q: FloatArray, columns: list[int]
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int8], NDArray[np.int8], FloatArray]:
+        """:meth:`pose_measures` of N solved q (N, nq), the solves and SVDs stacked:
+        machine values (N, na), type I and type II condition numbers, sign det G_p, sign
+        det [G; J] and the dexterity, each (N,)."""
+        n, cm = len(Q), self.cm
+        nr = len(self._rows) + len(self._twist_rows)
+        A = np.empty((n, nr, cm.nv))
+        G = np.empty((n, cm.n_constraints, cm.nv))
+        for k in range(n):
+            A[k], G[k] = self._system(Q[k])
+        if n == 0 or nr != cm.nv:  # not square: each on its own
+            out = [self.pose_measures(q, columns) for q in Q]
+            qa = np.array([o[0] for o in out]).reshape(n, self.n_actuated)
+            cols = [np.array([o[i] for o in out]) for i in range(1, 6)]
+            return (
+                qa,
+                cols[0].astype(float),
+                cols[1].astype(float),
+                cols[2].astype(np.int8),
+                cols[3].astype(np.int8),
+                cols[4].astype(float),
+            )
+        Gp = G[:, self._rows][:, :, cm.idx_passive]
+        k1, k2 = _cond_stack(A), _cond_stack(Gp)
+        s2 = _det_sign(Gp) if Gp.shape[1] == Gp.shape[2] else np.zeros(n, np.int8)
+        s1 = _det_sign(A)
+        inv = np.zeros(n)
+        fin = np.isfinite(k1)
+        if np.any(fin):
+            nc = len(self._rows)
+            rhs = np.zeros((nr, len(columns)))
+            rhs[nc + np.asarray(columns), np.arange(len(columns))] = 1.0
+            X = np.linalg.solve(A[fin], np.broadcast_to(rhs, (int(fin.sum()), *rhs.shape)))
+            sv = np.linalg.svd(X[:, cm.idx_actuated], compute_uv=False)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv[fin] = np.where(sv[:, 0] > 0, sv[:, -1] / sv[:, 0], 0.0)
+        qa = Q[:, cm._idx_actuated_q] + self.machine._offset
         return qa, k1, k2, s2, s1, inv
 
     def passive_limits(self) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:

@@ -333,11 +333,30 @@ def _map_chain(engine: ChainEngine, sl: Slice, T: FloatArray, kmax: float) -> Sl
     k2 = np.full((nv, nu), np.inf)
     dex = np.full((nv, nu), np.nan)
     act = np.full((nv, nu, na), np.nan)
-    Q: list[list[FloatArray | None]] = [[None] * nu for _ in range(nv)]
     q_home = np.asarray(engine.cm.q_home)
     _, _, _, home2, home1, _ = engine.pose_measures(q_home, cols)
     pidx, plo, phi = engine.passive_limits()
     lo, hi = engine.lower, engine.upper
+    solved = engine.solve_grid(P, R)
+    if solved is not None:  # the compiled walk, then every measure stacked
+        Qs = engine.grid_q[solved]
+        qa, c1, c2, s2, s1, inv = engine.pose_measures_batch(Qs, cols)
+        c = np.zeros(len(Qs), dtype=np.int8)
+        t1 = ~(c1 <= kmax) | ((home1 != 0) & (s1 != home1))
+        t2 = ~(c2 <= kmax) | ((home2 != 0) & (s2 != home2))
+        c[t2] = Cause.TYPE2_SINGULARITY
+        c[t1] = Cause.TYPE1_SINGULARITY
+        qp = Qs[:, pidx]
+        c[np.any(qp < plo - 1e-9, axis=1) | np.any(qp > phi + 1e-9, axis=1)] = Cause.JOINT_LIMIT
+        c[np.any(qa < lo - 1e-12, axis=1) | np.any(qa > hi + 1e-12, axis=1)] = (
+            Cause.ACTUATOR_RANGE
+        )
+        cause[~solved] = Cause.NO_ASSEMBLY
+        cause[solved] = c
+        act[solved], k1[solved], k2[solved] = qa, c1, c2
+        dex[solved] = np.where(c == Cause.OK, inv, np.nan)
+        return SliceMap(sl, cause, k1, k2, dex, act)
+    Q: list[list[FloatArray | None]] = [[None] * nu for _ in range(nv)]
     for i in range(nv):
         order = range(nu) if i % 2 == 0 else range(nu - 1, -1, -1)
         prev: FloatArray | None = None
