@@ -2,12 +2,23 @@
 
 Prints, from one run (medians of a few repeats, one thread; the machine is shared,
 so compare ratios): sizing a 1000-sample move of the hexapod (goal <= 100 ms)
-next to the bare chain IK of the same 1000 poses (each from the last: the
-floor the Python chain engine sets); a 200-point plan of the delta's helix and
+next to the bare chain IK of the same 1000 poses (one ``ik_batch`` call of the
+compiled core, each from the last); a 200-point plan of the delta's helix and
 the hexapod's line (goal <= 100 ms) next to the IK of its 200 grid poses; a
 workspace map of ~10^5 task points (the delta's X-Y slice at home Z, 1 mm grid;
-goal <= 5 s) next to its Newton solves alone (the floor of the chain engine's
-map), and the paper's A-B slice of 10^5 points through the closed form.
+goal <= 5 s) next to its compiled grid walk alone (``CoreChain.ik_grid``: the
+same Newton solves, nothing measured), and the paper's A-B slice of 10^5 points
+through the closed form.
+
+Measured (r3-speed, 2-core machine at load ~1-2): sizing 76 ms, of which the
+IK is 7-13 ms, the stacked joint states ~20 ms, the drives' own sizing
+(``drive.axis_sizing``: the step schedules) 23-25 ms; plans 48-53 ms (the
+delta's helix, the hexapod's line); the delta's 10^5-point map 9-10 s, of which
+the compiled walk alone is 3.8 s (its ~39000 points out of reach each take the
+20 Newton steps the map allows before they count as unreachable) and the
+measures at the 63688 solved points the rest ([G; J] and G from Pinocchio per
+point, then stacked SVDs): the 5 s goal is not met. Before: 313 ms, 182-256 ms
+and 92 s.
 
     python benchmarks/machine.py
 """

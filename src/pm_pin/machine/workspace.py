@@ -26,7 +26,9 @@ with an unreachable 4-neighbour; its cause is that neighbour's.
 **Engines.** On a :class:`~pm_pin.machine.engines.ChainEngine` each point is one
 Newton solve of the closed-loop IK from a solved neighbour one grid step away
 (the grid is walked row by row, boustrophedon; a row starts from the point
-below it), then [G; J] at the solution gives the conditioning. On a
+below it), then [G; J] at the solution gives the conditioning. Where the compiled
+core runs the chain the whole walk is one call (``CoreChain.ik_grid``, the same walk
+and guesses) and the measures are stacked over the solved points. On a
 :class:`~pm_pin.machine.engines.PaperEngine` the closed form classifies whole
 batches (:class:`pm_pin.psus.workspace.LimitEvaluator`: rod reach, rails, U/S
 joint cones and clearances, kappa_I and kappa_II); the paper's tilt-and-torsion
