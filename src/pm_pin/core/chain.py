@@ -115,6 +115,7 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "pmc_fk_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik_grid": (_int, [_vp, _int, _int, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_system_batch": (_int, [_vp, _int, _vp, _int, _vp, _int, _vp, _int, _vp, _vp, _vp, _vp]),
 }
 
 
@@ -696,7 +697,6 @@ class CoreChain:
         )  # fmt: skip
         return self._batch_result(q[:n], reps[:n])
 
-
     @property
     def has_grid(self) -> bool:
         """Whether the loaded library has :meth:`ik_grid` (a build older than it has not)."""
@@ -758,6 +758,57 @@ class CoreChain:
             self._wp, self._iwp, _ptr(q), _ptr(reps),
         )  # fmt: skip
         return self._batch_result(q[:n], reps[:n])
+
+    @property
+    def has_system_batch(self) -> bool:
+        """Whether the loaded library has :meth:`system_batch` (older builds have not)."""
+        return "pmc_system_batch" in self._fn
+
+    def system_batch(
+        self,
+        q: ArrayLike,
+        frame: str | tuple[int, ArrayLike],
+        rows: ArrayLike,
+        twist: ArrayLike,
+        with_G: bool = True,
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """The linear systems of N configurations ``q`` (N, nq) in one compiled call:
+        A = [G[rows]; J[twist]] (N, len(rows) + len(twist), nv), with G = dc/dq the
+        closure Jacobian (as :meth:`jacobian`) and J the frame's Jacobian in
+        ``local_world_aligned`` (as :meth:`frame_jacobian`; ``twist`` picks its rows,
+        0..2 linear [m/m or m/rad], 3..5 angular); and G itself (N, n_constraints, nv)
+        unless ``with_G`` is False (then None). Rows of a q not finite are NaN.
+
+        Raises:
+            InvalidArgument: q not (N, nq), a row not below n_constraints, a twist row
+                not in 0..5, a frame not of the model.
+            RuntimeError: the loaded library predates this call (rebuild pm_pin).
+        """
+        fn = self._fn.get("pmc_system_batch")
+        if fn is None:
+            raise RuntimeError("the compiled core has no pmc_system_batch: rebuild pm_pin")
+        Q = np.ascontiguousarray(q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != self.nq:
+            raise InvalidArgument("q", f"must be (N, {self.nq}), got shape {Q.shape}")
+        r = np.ascontiguousarray(rows, dtype=np.int32).ravel()
+        t = np.ascontiguousarray(twist, dtype=np.int32).ravel()
+        if np.any((r < 0) | (r >= self.n_constraints)):
+            raise InvalidArgument("rows", f"must be closure rows 0..{self.n_constraints - 1}")
+        if np.any((t < 0) | (t > 5)):
+            raise InvalidArgument("twist", "must be twist rows 0..5")
+        joint, placement = self._frame(frame)
+        if not 0 <= joint < self.njoints:
+            raise InvalidArgument("frame", f"its joint must be 0..{self.njoints - 1}, got {joint}")
+        n = len(Q)
+        A = np.empty((n, len(r) + len(t), self.nv))
+        G = np.empty((n, self.n_constraints, self.nv)) if with_G else None
+        err = fn(
+            self._mp, n, _ptr(Q), joint, _ptr(placement), len(r), _ptr(r), len(t), _ptr(t),
+            self._wp, _ptr(A), None if G is None else _ptr(G),
+        )  # fmt: skip
+        if err < 0:  # the checks above make this a bug
+            raise RuntimeError("pmc_system_batch refused its arguments")
+        return A, G
 
 
 def _se3_row(M: Any) -> FloatArray:

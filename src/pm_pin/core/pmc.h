@@ -197,4 +197,13 @@ PMC_API int pmc_ik_grid(const pmc_model *m, int nrow, int ncol, const pmc_task *
                         const double *home, const pmc_options *opt, double *work, int *iwork,
                         double *q, pmc_report *reps);
 
+/* The systems of n configurations q (n x nq) in one call: G (n x nrows x nv; NULL: not
+ * returned) and A = [G[rows]; J[twist]] (n x (nsel + ntwist) x nv), J the Jacobian (6 x nv)
+ * of the frame at `frame` on `joint` in PMC_LOCAL_WORLD_ALIGNED (pmc_frame_jacobian).
+ * A q not finite gives NaN rows. work: pmc_work_doubles(m). Returns the number of q not
+ * finite, or -1 for a bad model, joint, row or twist index (nothing written). */
+PMC_API int pmc_system_batch(const pmc_model *m, int n, const double *q, int joint,
+                             const double *frame, int nsel, const int *rows, int ntwist,
+                             const int *twist, double *work, double *A, double *G);
+
 #endif /* PMC_H */

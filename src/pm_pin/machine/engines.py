@@ -213,6 +213,25 @@ class ChainEngine:
         J = pin.getFrameJacobian(cm.model, cm.data, self._fid, _LWA)[self._twist_rows]
         return np.concatenate([G[self._rows], J]), G
 
+    def _systems(self, Q: FloatArray, ok: BoolArray | None = None) -> tuple[FloatArray, FloatArray]:
+        """:meth:`_system` at every row of Q (N, nq) where ``ok`` (default all): A (N,
+        n_rows, nv) and G (N, n_constraints, nv), NaN elsewhere. One call of the compiled
+        core (``CoreChain.system_batch``: the same G and J as Pinocchio's to rounding)
+        where it has the tool frame; else sample by sample."""
+        cm, n = self.cm, len(Q)
+        sel = np.ones(n, dtype=bool) if ok is None else np.asarray(ok, dtype=bool)
+        core = cm._core
+        if core is not None and core.has_system_batch and self.machine.tool_frame in core.frames:
+            Qn = np.where(sel[:, None], Q, np.nan)
+            A, G = core.system_batch(Qn, self.machine.tool_frame, self._rows, self._twist_rows)
+            assert G is not None
+            return A, G
+        A = np.full((n, len(self._rows) + len(self._twist_rows), cm.nv), np.nan)
+        G = np.full((n, cm.n_constraints, cm.nv), np.nan)
+        for k in np.flatnonzero(sel):
+            A[k], G[k] = self._system(Q[k])
+        return A, G
+
     def _first_bad(self, ok: BoolArray) -> InfeasibleMotion:
         n = int(np.argmin(ok))
         return InfeasibleMotion(
@@ -226,11 +245,7 @@ class ChainEngine:
         kin = self._kin
         if kin is not None and kin.Q is Q:
             return kin
-        cm, n = self.cm, len(Q)
-        A = np.full((n, len(self._rows) + len(self._twist_rows), cm.nv), np.nan)
-        G = np.full((n, cm.n_constraints, cm.nv), np.nan)
-        for k in np.flatnonzero(ok):
-            A[k], G[k] = self._system(Q[k])
+        A, G = self._systems(Q, ok)
         self._kin = _Kinematics(Q, A, G, self._velocity_maps(G[ok]) if np.all(ok) else None)
         return self._kin
 
@@ -452,10 +467,7 @@ class ChainEngine:
         det [G; J] and the dexterity, each (N,)."""
         n, cm = len(Q), self.cm
         nr = len(self._rows) + len(self._twist_rows)
-        A = np.empty((n, nr, cm.nv))
-        G = np.empty((n, cm.n_constraints, cm.nv))
-        for k in range(n):
-            A[k], G[k] = self._system(Q[k])
+        A, G = self._systems(Q)
         if n == 0 or nr != cm.nv:  # not square: each on its own
             out = [self.pose_measures(q, columns) for q in Q]
             qa = np.array([o[0] for o in out]).reshape(n, self.n_actuated)

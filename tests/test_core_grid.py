@@ -1,0 +1,101 @@
+"""The compiled core's batch of linear systems (``CoreChain.system_batch``, pmc_grid.c)
+against Pinocchio's closure and frame Jacobians (``ChainModel.constraint_jacobian``,
+``pin.getFrameJacobian``) and against central differences of the core's residual."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pm_pin.errors import InvalidArgument
+from pm_pin.machine.engines import ChainEngine
+from pm_pin.machine.model import Machine
+from pm_pin.machine.moves import path_from_word
+
+ROOT = Path(__file__).resolve().parents[1]
+MACHINES = ("hexapod", "kossel_delta", "five_bar")
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@cache
+def engine(name: str) -> ChainEngine:
+    return ChainEngine(Machine.load(ROOT / "machines" / name / f"{name}.toml"))
+
+
+def _solved(name: str, n: int = 4) -> np.ndarray:
+    eng = engine(name)
+    m = eng.machine
+    p0, R0 = m.task_to_pose(m.home_task)
+    poses = path_from_word("line", m.task, p0, R0).timed(0.5, n).poses
+    Q, ok = eng._solve_q(poses.position, poses.R)
+    assert ok.all()
+    return Q
+
+
+@pytest.mark.parametrize("name", MACHINES)
+def test_systems_equal_pinocchio(name: str) -> None:
+    eng = engine(name)
+    cm, core = eng.cm, eng.cm._core
+    Q = _solved(name)
+    # rows in a scrambled order and a twist subset, to see that both selections are honoured
+    rows = np.array(eng._rows)[::-1]
+    twist = [2, 0, 4]
+    A, G = core.system_batch(Q, eng.machine.tool_frame, rows, twist)
+    assert G is not None
+    fid = cm.model.getFrameId(eng.machine.tool_frame)
+    for k, q in enumerate(Q):
+        Gp = cm.constraint_jacobian(q)  # leaves q's kinematics in data
+        J = pin.getFrameJacobian(cm.model, cm.data, fid, _LWA)
+        scale = max(1.0, np.abs(Gp).max())
+        np.testing.assert_allclose(G[k], Gp, rtol=0, atol=1e-14 * scale)
+        want = np.concatenate([Gp[rows], J[twist]])
+        np.testing.assert_allclose(A[k], want, rtol=0, atol=1e-14 * scale)
+    A2, none = core.system_batch(Q, eng.machine.tool_frame, rows, twist, with_G=False)
+    assert none is None and np.array_equal(A2, A)
+
+
+def test_closure_rows_against_differences() -> None:
+    eng = engine("kossel_delta")
+    core = eng.cm._core
+    q = _solved("kossel_delta", 2)[1]
+    _, G = core.system_batch(q[None], eng.machine.tool_frame, [], [])
+    assert G is not None
+    h = 1e-6
+    for j in range(core.nv):
+        e = np.zeros(core.nv)
+        e[j] = h
+        fd = (core.residual(core.integrate(q, e)) - core.residual(core.integrate(q, -e))) / (2 * h)
+        np.testing.assert_allclose(G[0][:, j], fd, atol=1e-8)
+
+
+def test_unsolved_rows_are_nan_and_bad_arguments_refused() -> None:
+    eng = engine("five_bar")
+    core = eng.cm._core
+    Q = _solved("five_bar", 3)
+    Q[1] = np.nan
+    A, G = core.system_batch(Q, eng.machine.tool_frame, eng._rows, eng._twist_rows)
+    assert G is not None
+    assert np.all(np.isnan(A[1])) and np.all(np.isnan(G[1]))
+    assert np.all(np.isfinite(A[[0, 2]])) and np.all(np.isfinite(G[[0, 2]]))
+    A0, _ = core.system_batch(Q[:0], eng.machine.tool_frame, eng._rows, eng._twist_rows)
+    assert A0.shape == (0, len(eng._rows) + len(eng._twist_rows), core.nv)
+    frame = eng.machine.tool_frame
+    nc = core.n_constraints
+    for kwargs, field in (
+        ({"q": Q[:, :-1]}, "q"),
+        ({"rows": [nc]}, "rows"),
+        ({"rows": [-1]}, "rows"),
+        ({"twist": [6]}, "twist"),
+        ({"twist": [-1]}, "twist"),
+        ({"frame": (core.njoints, np.eye(4)[:3].T.ravel())}, "frame"),
+    ):
+        args = {"q": Q, "frame": frame, "rows": eng._rows, "twist": eng._twist_rows} | kwargs
+        with pytest.raises(InvalidArgument, match=field):
+            core.system_batch(**args)
+    # the last row and the last twist row are accepted (the bounds are inclusive)
+    A1, _ = core.system_batch(Q[[0]], frame, [nc - 1], [5])
+    assert A1.shape == (1, 2, core.nv)
