@@ -99,3 +99,36 @@ def test_unsolved_rows_are_nan_and_bad_arguments_refused() -> None:
     # the last row and the last twist row are accepted (the bounds are inclusive)
     A1, _ = core.system_batch(Q[[0]], frame, [nc - 1], [5])
     assert A1.shape == (1, 2, core.nv)
+
+
+def test_square_measures_against_numpy_and_by_hand() -> None:
+    from pm_pin.core.chain import square_measures
+
+    rng = np.random.default_rng(7)
+    A = rng.standard_normal((6, 5, 5))
+    A[3] = np.eye(5)[[1, 0, 2, 3, 4]]  # one row swap: det -1, A^-1 = A
+    A[4, 2] = A[4, 0]  # two equal rows: exactly singular
+    block, cols, xrows, ecols = [0, 2, 4], [4, 1, 0], [1, 3], [4, 0, 2]
+    s1, P, s2, X = square_measures(A, block, cols, xrows, ecols)
+    # equal rows give an exactly zero pivot: sign 0 (LAPACK's det may round to +-1e-17)
+    assert s1[3] == -1 and s1[4] == 0 and s2[4] == 0
+    assert np.all(np.isnan(X[4]))
+    np.testing.assert_array_equal(X[3], A[3][np.ix_(xrows, ecols)])
+    for k in range(len(A)):
+        np.testing.assert_array_equal(P[k], A[k][np.ix_(block, cols)])
+        if k != 4:
+            assert s2[k] == np.sign(np.linalg.det(P[k]))
+            assert s1[k] == np.sign(np.linalg.det(A[k]))
+            want = np.linalg.solve(A[k], np.eye(5)[:, ecols])[xrows]
+            np.testing.assert_allclose(X[k], want, rtol=1e-12, atol=1e-13)
+    for args, field in (
+        ((A[0],), "A"),
+        ((A, [0, 1], [0]), "block, cols"),
+        ((A, [5], [0]), "block"),
+        ((A, [0], [-1]), "cols"),
+        ((A, [0], [0], [5]), "xrows"),
+        ((A, [0], [0], [0], [5]), "ecols"),
+    ):
+        full = (*args, *([[0]] * (5 - len(args))))
+        with pytest.raises(InvalidArgument, match=field):
+            square_measures(*full)

@@ -115,6 +115,10 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "pmc_fk_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik_batch": (_int, [_vp, _int, _vp, _vp, _int, _int, _vp, _vp, _vp, _vp, _vp]),
     "pmc_ik_grid": (_int, [_vp, _int, _int, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pmc_square_measures": (
+        _int,
+        [_int, _int, _vp, _int, _vp, _vp, _int, _vp, _int, _vp, _vp, _vp, _vp, _vp, _vp, _vp],
+    ),
     "pmc_system_batch": (_int, [_vp, _int, _vp, _int, _vp, _int, _vp, _int, _vp, _vp, _vp, _vp]),
 }
 
@@ -809,6 +813,48 @@ class CoreChain:
         if err < 0:  # the checks above make this a bug
             raise RuntimeError("pmc_system_batch refused its arguments")
         return A, G
+
+
+def square_measures(
+    A: ArrayLike, block: ArrayLike, cols: ArrayLike, xrows: ArrayLike, ecols: ArrayLike
+) -> tuple[NDArray[np.int8], FloatArray, NDArray[np.int8], FloatArray]:
+    """Measures of N square systems A (N, k, k) besides their condition numbers, in one
+    compiled call (LU with partial pivoting, the core's): sign det A (N,), the block
+    P = A[block][:, cols] (N, p, p), sign det P (N,), and X = (A^-1 E)[xrows] (N, len(xrows),
+    len(ecols)) with E the identity's columns ``ecols``. A sign is 0 where a pivot is
+    exactly zero (X is NaN there).
+
+    Raises:
+        InvalidArgument: A not (N, k, k), block and cols of different lengths, an index
+            outside 0..k-1.
+        RuntimeError: the compiled core is unavailable or predates this call.
+    """
+    lib = library()
+    fn = None if lib is None else _bind(lib).get("pmc_square_measures")
+    if fn is None:
+        raise RuntimeError("the compiled core has no pmc_square_measures: rebuild pm_pin")
+    M = np.ascontiguousarray(A, dtype=float)
+    if M.ndim != 3 or M.shape[1] != M.shape[2]:
+        raise InvalidArgument("A", f"must be (N, k, k), got shape {M.shape}")
+    n, k = M.shape[:2]
+    idx = [np.ascontiguousarray(a, dtype=np.int32).ravel() for a in (block, cols, xrows, ecols)]
+    if len(idx[0]) != len(idx[1]):
+        raise InvalidArgument("block, cols", "must have the same length (a square block)")
+    for name, a in zip(("block", "cols", "xrows", "ecols"), idx, strict=True):
+        if np.any((a < 0) | (a >= k)):
+            raise InvalidArgument(name, f"indices must be in 0..{k - 1}")
+    p, nx, ne = len(idx[0]), len(idx[2]), len(idx[3])
+    s1 = np.zeros(n, np.int32)
+    s2 = np.zeros(n, np.int32)
+    P = np.empty((n, p, p))
+    X = np.empty((n, nx, ne))
+    work = np.empty(k * k + k)
+    iwork = np.empty(2 * k, np.int32)
+    fn(
+        n, k, _ptr(M), p, _ptr(idx[0]), _ptr(idx[1]), nx, _ptr(idx[2]), ne, _ptr(idx[3]),
+        _ptr(work), _ptr(iwork), _ptr(s1), _ptr(P), _ptr(s2), _ptr(X),
+    )  # fmt: skip
+    return s1.astype(np.int8), P, s2.astype(np.int8), X
 
 
 def _se3_row(M: Any) -> FloatArray:

@@ -205,5 +205,14 @@ PMC_API int pmc_ik_grid(const pmc_model *m, int nrow, int ncol, const pmc_task *
 PMC_API int pmc_system_batch(const pmc_model *m, int n, const double *q, int joint,
                              const double *frame, int nsel, const int *rows, int ntwist,
                              const int *twist, double *work, double *A, double *G);
+/* Beside the condition numbers of n square systems A (n x k x k): sign det A (s1[n]), the
+ * block P = A[prow][:, pcol] (n x np x np) and sign det P (s2[n]), and X = (A^-1 E)[xrow]
+ * (n x nx x ne), E the identity's columns ecol (ne). Signs by LU with partial pivoting,
+ * 0 where a pivot is exactly zero (X is then NaN). work: k * k + k doubles, iwork: 2 k.
+ * Returns the number of A exactly singular. */
+PMC_API int pmc_square_measures(int n, int k, const double *A, int np, const int *prow,
+                                const int *pcol, int nx, const int *xrow, int ne,
+                                const int *ecol, double *work, int *iwork, int *s1,
+                                double *P, int *s2, double *X);
 
 #endif /* PMC_H */

@@ -5,6 +5,7 @@
  * pmc_frame_jacobian, sample by sample; nothing is kept between calls. */
 #include "pmc.h"
 #include "pmc_internal.h"
+#include "pmc_linalg.h"
 
 #include <math.h>
 #include <string.h>
@@ -54,4 +55,44 @@ PMC_API int pmc_system_batch(const pmc_model *m, int n, const double *q, int joi
                    (size_t)nv * sizeof(double));
     }
     return bad;
+}
+
+/* The measures of n square systems A (n x k x k, row-major) beside their condition
+ * numbers: sign det A (s1), the block P = A[prow][:, pcol] (np x np) and sign det P (s2),
+ * and X = (A^-1 E)[xrow] (nx x ne), E the columns e_{ecol[0]}, ..., of the identity
+ * (the solves of A x = e). Signs by LU with partial pivoting (0 where a pivot is exactly
+ * zero; X is then NaN). work: k * k + k doubles; iwork: 2 k ints. Returns the number of
+ * A found exactly singular. */
+PMC_API int pmc_square_measures(int n, int k, const double *A, int np, const int *prow,
+                                const int *pcol, int nx, const int *xrow, int ne,
+                                const int *ecol, double *work, int *iwork, int *s1,
+                                double *P, int *s2, double *X)
+{
+    double *F = work, *b = work + (size_t)k * k;
+    int *piv = iwork, *cols = iwork + k, singular = 0;
+    for (int s = 0; s < n; ++s) {
+        const double *As = A + (size_t)s * k * k;
+        double *Ps = P + (size_t)s * np * np, *Xs = X + (size_t)s * nx * ne;
+        int sign = 0;
+        for (int i = 0; i < np; ++i)
+            for (int j = 0; j < np; ++j)
+                Ps[i * np + j] = As[(size_t)prow[i] * k + pcol[j]];
+        memcpy(F, Ps, (size_t)np * np * sizeof(double));
+        pmc_lu_factor(np, F, piv, &sign, 0.0, cols, 0);
+        s2[s] = sign;
+        memcpy(F, As, (size_t)k * k * sizeof(double));
+        pmc_lu_factor(k, F, piv, &sign, 0.0, cols, 0);
+        s1[s] = sign;
+        if (sign == 0)
+            ++singular;
+        for (int e = 0; e < ne; ++e) {
+            for (int i = 0; i < k; ++i)
+                b[i] = i == ecol[e] ? 1.0 : 0.0;
+            if (sign != 0)
+                pmc_lu_solve(k, F, piv, b);
+            for (int i = 0; i < nx; ++i)
+                Xs[i * ne + e] = sign != 0 ? b[xrow[i]] : NAN;
+        }
+    }
+    return singular;
 }

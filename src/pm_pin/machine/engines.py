@@ -33,7 +33,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pm_pin.chain.dynamics import ChainDynamics
-from pm_pin.core.chain import BAD_INPUT
+from pm_pin.core.chain import BAD_INPUT, square_measures
 from pm_pin.errors import ConvergenceError
 from pm_pin.machine.protocol import (
     ActuatorMotion,
@@ -213,7 +213,9 @@ class ChainEngine:
         J = pin.getFrameJacobian(cm.model, cm.data, self._fid, _LWA)[self._twist_rows]
         return np.concatenate([G[self._rows], J]), G
 
-    def _systems(self, Q: FloatArray, ok: BoolArray | None = None) -> tuple[FloatArray, FloatArray]:
+    def _systems(
+        self, Q: FloatArray, ok: BoolArray | None = None, with_G: bool = True
+    ) -> tuple[FloatArray, FloatArray]:
         """:meth:`_system` at every row of Q (N, nq) where ``ok`` (default all): A (N,
         n_rows, nv) and G (N, n_constraints, nv), NaN elsewhere. One call of the compiled
         core (``CoreChain.system_batch``: the same G and J as Pinocchio's to rounding)
@@ -223,9 +225,10 @@ class ChainEngine:
         core = cm._core
         if core is not None and core.has_system_batch and self.machine.tool_frame in core.frames:
             Qn = np.where(sel[:, None], Q, np.nan)
-            A, G = core.system_batch(Qn, self.machine.tool_frame, self._rows, self._twist_rows)
-            assert G is not None
-            return A, G
+            A, G = core.system_batch(
+                Qn, self.machine.tool_frame, self._rows, self._twist_rows, with_G
+            )
+            return A, np.zeros((n, 0, cm.nv)) if G is None else G
         A = np.full((n, len(self._rows) + len(self._twist_rows), cm.nv), np.nan)
         G = np.full((n, cm.n_constraints, cm.nv), np.nan)
         for k in np.flatnonzero(sel):
@@ -467,7 +470,9 @@ class ChainEngine:
         det [G; J] and the dexterity, each (N,)."""
         n, cm = len(Q), self.cm
         nr = len(self._rows) + len(self._twist_rows)
-        A, G = self._systems(Q)
+        nc = len(self._rows)
+        square = cm._core is not None and cm._core.has_system_batch and nc == len(cm.idx_passive)
+        A, G = self._systems(Q, with_G=not square)
         if n == 0 or nr != cm.nv:  # not square: each on its own
             out = [self.pose_measures(q, columns) for q in Q]
             qa = np.array([o[0] for o in out]).reshape(n, self.n_actuated)
@@ -480,18 +485,29 @@ class ChainEngine:
                 cols[3].astype(np.int8),
                 cols[4].astype(float),
             )
-        Gp = G[:, self._rows][:, :, cm.idx_passive]
-        k1, k2 = _cond_stack(A), _cond_stack(Gp)
-        s2 = _det_sign(Gp) if Gp.shape[1] == Gp.shape[2] else np.zeros(n, np.int8)
-        s1 = _det_sign(A)
         inv = np.zeros(n)
-        fin = np.isfinite(k1)
-        if np.any(fin):
-            nc = len(self._rows)
-            rhs = np.zeros((nr, len(columns)))
-            rhs[nc + np.asarray(columns), np.arange(len(columns))] = 1.0
-            X = np.linalg.solve(A[fin], np.broadcast_to(rhs, (int(fin.sum()), *rhs.shape)))
-            sv = np.linalg.svd(X[:, cm.idx_actuated], compute_uv=False)
+        if square:
+            # the signs, G_p and the solves in one compiled call (LU, as numpy's)
+            s1, Gp, s2, X = square_measures(
+                A, np.arange(nc), cm.idx_passive, cm.idx_actuated, nc + np.asarray(columns)
+            )
+            k1, k2 = _cond_stack(A), _cond_stack(Gp)
+            fin = np.isfinite(k1)
+            Xf = X if np.all(fin) else X[fin]
+        else:
+            Gp = G[:, self._rows][:, :, cm.idx_passive]
+            k1, k2 = _cond_stack(A), _cond_stack(Gp)
+            s2 = _det_sign(Gp) if Gp.shape[1] == Gp.shape[2] else np.zeros(n, np.int8)
+            s1 = _det_sign(A)
+            fin = np.isfinite(k1)
+            Xf = np.zeros((0, len(cm.idx_actuated), len(columns)))
+            if np.any(fin):
+                rhs = np.zeros((nr, len(columns)))
+                rhs[nc + np.asarray(columns), np.arange(len(columns))] = 1.0
+                X = np.linalg.solve(A[fin], np.broadcast_to(rhs, (int(fin.sum()), *rhs.shape)))
+                Xf = X[:, cm.idx_actuated]
+        if len(Xf):
+            sv = np.linalg.svd(Xf, compute_uv=False)
             with np.errstate(divide="ignore", invalid="ignore"):
                 inv[fin] = np.where(sv[:, 0] > 0, sv[:, -1] / sv[:, 0], 0.0)
         qa = Q[:, cm._idx_actuated_q] + self.machine._offset
