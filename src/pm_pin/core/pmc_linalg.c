@@ -55,6 +55,16 @@ int pmc_lu_factor(int n, double *A, int *piv, int *sign, double rtol, int *cols,
         for (int j = k + 1; j < n; ++j)
             if (rk[j] != 0.0)
                 cols[nc++] = j;
+        if (nc == n - k - 1) { /* no zero in the pivot row: cols is k + 1 .. n - 1 */
+            for (int i = k + 1; i < n; ++i) {
+                double *ri = A + (size_t)i * n, f = ri[k] / d;
+                ri[k] = f;
+                if (f != 0.0)
+                    for (int j = k + 1; j < n; ++j)
+                        ri[j] -= f * rk[j];
+            }
+            continue;
+        }
         for (int i = k + 1; i < n; ++i) {
             double *ri = A + (size_t)i * n, f = ri[k] / d;
             ri[k] = f;

@@ -48,6 +48,7 @@ typedef struct ws {
     double *qa0, *qav, *qad;
     int *piv, *piv2, *freev, *sel;
     int nfree, nsel, ntask, op, rank, rank2;
+    int gram_kept; /* F2 holds the Gram matrix (lam 0) of A: 1 A^T A, 2 A A^T, 0 none */
     const pmc_task *task;
 } ws;
 
@@ -82,6 +83,7 @@ static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
     w->sel = iwork + L.sel;
     w->task = NULL;
     w->ntask = 0;
+    w->gram_kept = 0;
 }
 
 static int task_nrows(const pmc_task *t)
@@ -135,8 +137,10 @@ static double eval_fwd(ws *w, const double *q, double *c, int with_G, int fwd)
     const pmc_model *m = w->m;
     if (fwd)
         pmc_forward(m, q, w->oMi);
-    if (with_G)
+    if (with_G) {
         pmc_joint_jacobians(m, q, w->oMi, w->Jw);
+        w->gram_kept = 0; /* a new G: a new A at the next gather */
+    }
     pmc_closure_rows(m, w->oMi, w->Jw, c, with_G ? w->G : NULL, w->D);
     if (w->task)
         pmc_task_rows(m, w->task, w->oMi, w->Jw, c + m->nrows,
@@ -196,12 +200,11 @@ static void gram_into(ws *w, int tall, double lam, double *F)
     }
 }
 
-static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
-
 /* Factor the step operator of A; returns the sign of det A when square (else 0). */
 static int factor(ws *w)
 {
     int m = w->nsel, n = w->nfree, sign = 0;
+    w->gram_kept = 0; /* F2 is overwritten below */
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
         w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2, 0) ? OP_LS
@@ -292,6 +295,23 @@ static int op_step(ws *w, const double *c, double *dq)
     return all_finite(dq, n);
 }
 
+/* F = the Gram matrix of A plus lam I, as gram(w, tall, lam) bit for bit: the Gram
+ * matrix without lam is kept in F2 while A is unchanged (a damped step retried at the same
+ * q with another lam reuses it; gram_into adds lam to the diagonal sums last, so
+ * (sum + 0) + lam is the same double as sum + lam, the sums being of products >= +0 on
+ * the diagonal). */
+static void damped_gram(ws *w, int tall, double lam)
+{
+    int k = tall ? w->nfree : w->nsel;
+    if (w->gram_kept != (tall ? 1 : 2)) {
+        gram_into(w, tall, 0.0, w->F2);
+        w->gram_kept = tall ? 1 : 2;
+    }
+    memcpy(w->F, w->F2, (size_t)k * k * sizeof(double));
+    for (int i = 0; i < k; ++i)
+        w->F[i * k + i] += lam;
+}
+
 /* the damped step (Levenberg-Marquardt) of A = G[sel][:, free] at the current q */
 static int damped_step(ws *w, const double *c, double lam, double *dq)
 {
@@ -299,7 +319,7 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
     for (int i = 0; i < m; ++i)
         w->b[i] = c[w->sel[i]];
     if (n <= m) {
-        gram(w, 1, lam);
+        damped_gram(w, 1, lam);
         for (int j = 0; j < n; ++j) {
             double t = 0.0;
             for (int i = 0; i < m; ++i)
@@ -310,7 +330,7 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
             return 0;
         pmc_lu_solve(n, w->F, w->piv, w->x);
     } else {
-        gram(w, 0, lam);
+        damped_gram(w, 0, lam);
         if (pmc_lu_factor(m, w->F, w->piv, &s, 0.0, w->piv2, 0))
             return 0;
         pmc_lu_solve(m, w->F, w->piv, w->b);
@@ -469,6 +489,7 @@ static void setup_rows(ws *w, const pmc_task *task, int fk)
     const pmc_model *m = w->m;
     w->task = task;
     w->ntask = task_nrows(task);
+    w->gram_kept = 0; /* other rows or columns: another A */
     w->nsel = 0;
     for (int r = 0; r < m->nsolver_rows; ++r)
         w->sel[w->nsel++] = m->solver_rows[r];
