@@ -56,6 +56,7 @@ MODULES = {
     "machine/file": 40,
     "machine/engines": 20,
     "machine/workspace": 12,
+    "core/grid": 10,
     "planning/machine_topp": 10,
 }
 
