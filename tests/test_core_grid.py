@@ -132,3 +132,30 @@ def test_square_measures_against_numpy_and_by_hand() -> None:
         full = (*args, *([[0]] * (5 - len(args))))
         with pytest.raises(InvalidArgument, match=field):
             square_measures(*full)
+
+
+def test_c_entry_refuses_bad_indices_itself() -> None:
+    """pmc.h: pmc_system_batch returns -1 for a row, twist row or joint out of range (a C
+    caller has no Python checks before it), and writes nothing."""
+    eng = engine("five_bar")
+    core = eng.cm._core
+    fn = core._fn["pmc_system_batch"]
+    q = np.ascontiguousarray(_solved("five_bar", 2)[:1])
+    joint, frame = core._frame(eng.machine.tool_frame)
+    nc = core.n_constraints
+
+    def call(rows: list[int], twist: list[int], j: int = joint) -> tuple[int, np.ndarray]:
+        r = np.array(rows, dtype=np.int32)
+        t = np.array(twist, dtype=np.int32)
+        A = np.full((1, len(r) + len(t), core.nv), 7.0)
+        err = fn(
+            core._mp, 1, q.ctypes.data, j, frame.ctypes.data, len(r), r.ctypes.data,
+            len(t), t.ctypes.data, core._wp, A.ctypes.data, None,
+        )  # fmt: skip
+        return err, A
+
+    for rows, twist, j in (([nc], [0], joint), ([0], [6], joint), ([0], [0], core.njoints)):
+        err, A = call(rows, twist, j)
+        assert err == -1 and np.all(A == 7.0)
+    err, A = call([nc - 1], [5])
+    assert err == 0 and np.all(np.isfinite(A))
