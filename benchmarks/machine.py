@@ -13,12 +13,14 @@ through the closed form.
 Measured (r3-speed, 2-core machine at load ~1-2): sizing 76 ms, of which the
 IK is 7-13 ms, the stacked joint states ~20 ms, the drives' own sizing
 (``drive.axis_sizing``: the step schedules) 23-25 ms; plans 48-53 ms (the
-delta's helix, the hexapod's line); the delta's 10^5-point map 9-10 s, of which
-the compiled walk alone is 3.8 s (its ~39000 points out of reach each take the
-20 Newton steps the map allows before they count as unreachable) and the
-measures at the 63688 solved points the rest ([G; J] and G from Pinocchio per
-point, then stacked SVDs): the 5 s goal is not met. Before: 313 ms, 182-256 ms
-and 92 s.
+delta's helix, the hexapod's line). The delta's 10^5-point map: 9-10 s with the
+measures from Pinocchio point by point; with [G; J] and the signs and solves in
+the compiled core (``system_batch``, ``square_measures``) and the cheaper Newton
+steps of the walk, about 5.3 s of CPU time (measured at load 10-12, where wall
+times mean little): the walk 2.8-3.2 s (its ~39000 points out of reach each take
+the 20 Newton steps the map allows before they count as unreachable), the
+measures ~2 s, most of it the stacked SVDs of the condition numbers. Before:
+313 ms, 182-256 ms and 92 s.
 
     python benchmarks/machine.py
 """
