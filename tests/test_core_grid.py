@@ -159,3 +159,6 @@ def test_c_entry_refuses_bad_indices_itself() -> None:
         assert err == -1 and np.all(A == 7.0)
     err, A = call([nc - 1], [5])
     assert err == 0 and np.all(np.isfinite(A))
+    q[0, 0] = np.nan  # counted as not solved (the return value), rows NaN
+    err, A = call([0], [0])
+    assert err == 1 and np.all(np.isnan(A))
