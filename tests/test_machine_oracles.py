@@ -184,7 +184,12 @@ def test_a_paper_rotation_turns_about_the_moving_x_axis_by_its_amplitude() -> No
     w_fd = vee_log(b @ a.T) / (2 * hstep)
     np.testing.assert_allclose(pz.evaluate([0.4]).w[0], w_fd, atol=1e-8)
     w1, w2 = pz.evaluate([0.4 - hstep, 0.4 + hstep]).w
-    np.testing.assert_allclose(pz.evaluate([0.4]).w_s[0], (w2 - w1) / (2 * hstep), atol=1e-7)
+    w_s_fd = (w2 - w1) / (2 * hstep)
+    np.testing.assert_allclose(pz.evaluate([0.4]).w_s[0], w_s_fd, atol=1e-7)
+    # at a steady s' = 3 / s: omega = w s', omega_dot = (dw/ds) s'^2 (differentiated by hand)
+    mo = pz.evaluate([0.4]).motion([3.0], [0.0])
+    np.testing.assert_allclose(mo.omega[0], 3.0 * w_fd, atol=1e-7)
+    np.testing.assert_allclose(mo.omega_dot[0], 9.0 * w_s_fd, atol=1e-6)
 
 
 def test_s_must_lie_in_the_unit_interval_to_1e_12() -> None:

@@ -39,7 +39,7 @@ MODULES = {
     "psus/model": 8,
     "psus/dynamics": 10,
     "drive": 40,
-    "machine": 4,
+    "machine": 10,
     "psus/workspace": 15,
     "psus/params": 8,
     "psus/mobility": 5,
@@ -54,6 +54,10 @@ MODULES = {
     "calibration": 48,
     "study": 58,
     "machine/file": 40,
+    # issue 27: the any-machine code of issue 24 (tools/mutants/machine.toml)
+    "machine/protocol": 10,
+    "machine/moves": 10,
+    "planning/limits": 20,
 }
 
 
