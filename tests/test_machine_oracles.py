@@ -735,3 +735,22 @@ def test_rows_active_on_part_of_the_grid_bind_only_there() -> None:
         [2 * s, np.where(s < 0.5, 0.04, 0.04 + 2 * (s - s_hold)), 2 * (1 - s), np.ones(n)]
     )
     np.testing.assert_allclose(x, hand, rtol=1e-5, atol=1e-8)
+
+
+def test_the_acceleration_limit_holds_at_each_grid_point_from_both_sides() -> None:
+    """q(s) = s + s^2 (d1 = 1 + 2 s, d2 = 2): a = d1 u + d2 x with u = (x_k+1 - x_k) / (2 ds)
+    of the segment before and of the segment after every grid point, each within a_max."""
+    n = 81
+    s = np.linspace(0.0, 1.0, n)
+    d1 = (1.0 + 2.0 * s)[:, None]
+    d2 = np.full((n, 1), 2.0)
+    z = np.zeros((n, 1))
+    ap = AxisPath(s, z, d1, d2, z, z, z, ())
+    rows = build(ap, [JointSpeed([0.5]), Acceleration([1.0])], 0.0, Relinearisation())
+    x, _ = solve_grid(rows, s)
+    assert x is not None
+    u = np.diff(x) / (2 * np.diff(s))
+    before = d1[1:, 0] * u + d2[1:, 0] * x[1:]
+    after = d1[:-1, 0] * u + d2[:-1, 0] * x[:-1]
+    assert np.abs(before).max() <= 1.0 + 1e-6 and np.abs(after).max() <= 1.0 + 1e-6
+    assert max(np.abs(before).max(), np.abs(after).max()) >= 1.0 - 1e-6  # and it binds
