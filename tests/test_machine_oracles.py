@@ -633,7 +633,7 @@ def test_torque_rows_at_holding_torque_are_the_hand_motor_torque(
     assert worst == pytest.approx(abs(T) / T_max - 1.0, rel=1e-9)
 
 
-@pytest.mark.parametrize("name", ["kossel_delta", "five_bar"])
+@pytest.mark.parametrize("name", ["kossel_delta", "five_bar", "psus_paper"])
 def test_torque_cap_is_the_band_top_and_the_row_there_is_the_pull_out_torque(name: str) -> None:
     lim, ap, rate = _torque_case(name)
     z = np.zeros_like(ap.d1)
@@ -643,21 +643,21 @@ def test_torque_cap_is_the_band_top_and_the_row_there_is_the_pull_out_torque(nam
     cw = 2 * math.pi * 0.8 / lead  # motor speed per s' [rad]
     top = 2 * math.pi * rate / (d.motor.full_steps * d.microsteps)
     assert top_motor_speed(d, rate) == pytest.approx(top, rel=1e-14)
-    w_want = 0.37 * top
+    w_want = 0.93 * top  # on the falling part of the curve of a screw axis
     x_speed = np.full((3, 1), (w_want / cw) ** 2)
     guard, sf = 0.002, 2.0
     rows, cap = lim.rows(LimitContext(ap, guard, x_speed, Relinearisation()))
     assert cap is not None
     w_t = math.sqrt(cap[1, 0]) * cw
-    assert w_want <= w_t <= w_want + top / 800 * (1 + 1e-9)
+    assert w_want * (1 - 1e-12) <= w_t <= w_want + top / 800 * (1 + 1e-9)
     # at the cap, the rows at u = 0 allow exactly the band's parabola at w_t: the pull-out torque
     # there (less the band's rounding allowance, well under 1 %)
     x = cap[1, 0]
     vals = [r.b[1] * x + r.c[1] for r in rows if r.active[1]]
-    # each row is (K cw^2 x - G) / G at u = 0 (no drag on a belt or a gear): the torque left
-    # at w_t is -value G, G the band's parabola at rest
+    # each row is (K cw^2 x + drag - G) / G at u = 0 (a belt's and a gear's pull-out curve is
+    # flat to this speed, a screw axis's falls): the torque left at w_t is drag - value G
     T0 = lim.bands[0].t0[lim.bands[0].band(w_t)] * (1 - guard) / sf
-    left = -max(vals) * T0
+    left = -max(vals) * T0 + coefficients(d)[2]  # the screw's drag is a torque of its own
     po = float(d.motor.pullout_torque(w_t, d.supply_voltage)) * (1 - guard) / sf
     assert left == pytest.approx(po, rel=1e-2) and left <= po * (1 + 1e-12)
 
