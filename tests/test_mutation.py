@@ -39,7 +39,7 @@ MODULES = {
     "psus/model": 8,
     "psus/dynamics": 10,
     "drive": 40,
-    "machine": 4,
+    "machine": 10,
     "psus/workspace": 15,
     "psus/params": 8,
     "psus/mobility": 5,
@@ -58,6 +58,10 @@ MODULES = {
     "machine/workspace": 12,
     "core/grid": 10,
     "planning/machine_topp": 10,
+    # issue 27: the any-machine code of issue 24 (tools/mutants/machine.toml)
+    "machine/protocol": 10,
+    "machine/moves": 10,
+    "planning/limits": 20,
 }
 
 
