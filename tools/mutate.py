@@ -11,6 +11,9 @@ For every mutant the tool copies ``src/`` to a fresh temporary folder, applies t
 mutant there (never in the working tree), puts the copy first on ``PYTHONPATH`` and
 runs the tests mapped to the mutant's module with a timeout, from a temporary working
 folder (so Hypothesis's example database of the working tree is not touched). A
+mutant of the compiled core's C (``core/_kinematics.c``, ``core/pmc*``) has the copy's
+extension ``pm_pin.core._kinematics`` rebuilt from the mutated sources first (setup.py's
+sources and flags, :func:`rebuild_extension`); one that does not compile is killed. A
 failing test *kills* the mutant. With ``--whole-suite`` a mutant that the module's
 tests let through then meets the rest of the suite (``-x``, every test file but those
 that only compare the source text with this list: :data:`NOT_KILLERS`); only a mutant
@@ -267,6 +270,68 @@ def _copy_src(dest: Path) -> Path:
     return dest / "src"
 
 
+#: The compiled core's folder under ``src/pm_pin`` (setup.py's extension ``_kinematics``).
+CORE = "core/"
+
+
+def _extension_sources(core: Path) -> tuple[list[Path], list[Path]]:
+    """The C sources and headers of ``pm_pin.core._kinematics`` in ``core``, as setup.py
+    lists them: ``_kinematics.c`` and every ``pmc_*.c``; the headers ``pmc*.h``."""
+    sources = [core / "_kinematics.c", *sorted(core.glob("pmc_*.c"))]
+    return sources, sorted(core.glob("pmc*.h"))
+
+
+def builds_extension(file: str) -> bool:
+    """True where ``file`` (under ``src/pm_pin``) is a source or header of the extension."""
+    if not file.startswith(CORE) or "/" in file[len(CORE) :]:
+        return False
+    sources, headers = _extension_sources(PACKAGE / "core")
+    return file[len(CORE) :] in {p.name for p in sources + headers}
+
+
+def rebuild_extension(src: Path) -> str:
+    """Rebuild ``pm_pin.core._kinematics`` of the source tree ``src`` from its own C files,
+    in place (over the copied build), with setup.py's sources, macro and flags and
+    Python's; returns "" when it built, else why not (the compiler's first lines).
+
+    Without it a copy of ``src/`` would keep the working tree's library, built from the
+    unmutated sources: a C mutant would never run.
+    """
+    import hashlib
+    import sysconfig
+
+    core = src / "pm_pin" / "core"
+    sources, _ = _extension_sources(core)
+    psus = b"".join((core / n).read_bytes() for n in ("pmc_psus.h", "pmc_psus.c"))
+    out = core / f"_kinematics{sysconfig.get_config_var('EXT_SUFFIX')}"
+    cc = shlex.split(os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc")
+    py_flags = shlex.split(sysconfig.get_config_var("CFLAGS") or "")
+    cmd = [
+        *cc,
+        *(f for f in py_flags if f != "-g"),  # Python's flags, no debug information
+        *shlex.split(sysconfig.get_config_var("CCSHARED") or "-fPIC"),
+        "-std=c99",
+        "-O3",
+        "-fno-math-errno",  # setup.py's extra_compile_args
+        f"-I{sysconfig.get_paths()['include']}",
+        f'-DPMC_PSUS_SOURCE_HASH="{hashlib.sha256(psus).hexdigest()}"',
+        "-shared",
+        "-o",
+        str(out),
+        *map(str, sources),
+        "-lm",
+    ]
+    out.unlink(missing_ok=True)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"the compiler did not run ({exc})"
+    if proc.returncode != 0 or not out.is_file():
+        errors = [ln for ln in proc.stderr.splitlines() if "error" in ln] or [proc.stderr]
+        return " | ".join(e.strip() for e in errors[:2])[:300]
+    return ""
+
+
 def _first_failure(output: str) -> str:
     for line in output.splitlines():
         if line.startswith(("FAILED ", "ERROR ")):
@@ -281,21 +346,35 @@ def run_tests(
     mutant: Mutant | None = None,
     timeout: float = 600.0,
     stop_early: bool = True,
+    rebuild: bool | None = None,
 ) -> tuple[str, float, str]:
     """Run pytest on a temporary copy of ``src/`` (with ``mutant`` applied, if given).
 
+    The copy's compiled core is rebuilt from the copy's C sources where ``rebuild`` is
+    true; None (the default): where the mutant is in one of them (:func:`builds_extension`).
+    A mutant whose sources do not compile *fails* (detail: the compiler's error).
     Returns ``(status, seconds, detail)`` with status ``passed``, ``failed``,
     ``timeout`` or ``error``; ``detail`` names the first failing test, or what went wrong.
     """
+    if rebuild is None:
+        rebuild = mutant is not None and builds_extension(mutant.file)
     with tempfile.TemporaryDirectory(prefix="pm_pin-mutant-") as tmp:
         work = Path(tmp)
         src = _copy_src(work)
+        t_build = time.monotonic()
         if mutant is not None:
             target = src / "pm_pin" / mutant.file
             text = target.read_text(encoding="utf-8")
             if text.count(mutant.find) != 1:
                 return "error", 0.0, "snippet does not match exactly once"
             target.write_text(text.replace(mutant.find, mutant.replace), encoding="utf-8")
+        if rebuild:
+            why = rebuild_extension(src)
+            if why:
+                seconds = time.monotonic() - t_build
+                if mutant is None:
+                    return "error", seconds, f"the clean C sources do not build: {why}"
+                return "failed", seconds, f"the mutant does not compile: {why}"
         env = dict(os.environ)
         env["PYTHONPATH"] = str(src) + (
             os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else ""
@@ -321,7 +400,7 @@ def run_tests(
             *(["-x"] if stop_early else []),
             *_pytest_args(tests),
         ]
-        t0 = time.monotonic()
+        t0 = t_build
         proc = subprocess.Popen(
             cmd,
             cwd=work,
@@ -528,10 +607,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.tests:
         override = tuple(shlex.split(args.tests))
         chosen = [replace(m, tests=override) for m in chosen]
-    # a clean run of each test set first: it must pass, and it sets the timeout
+    # a clean run of each test set first: it must pass, and it sets the timeout; where C
+    # mutants are run, on the compiled core rebuilt the way theirs will be
+    compiled = any(builds_extension(m.file) for m in chosen)
     budgets: dict[tuple[str, ...], float] = {}
     for tests in dict.fromkeys(m.tests for m in chosen):
-        status, seconds, detail = run_tests(tests, None, timeout=1800.0, stop_early=False)
+        status, seconds, detail = run_tests(
+            tests, None, timeout=1800.0, stop_early=False, rebuild=compiled
+        )
         if status != "passed":
             print(f"the clean run of {' '.join(tests)} did not pass ({status}): {detail}")
             return 1
@@ -541,7 +624,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     suite_budget: float | None = None
     if args.whole_suite and chosen:
         everything = rest_of_suite(())
-        status, seconds, detail = run_tests(everything, None, timeout=3600.0, stop_early=False)
+        status, seconds, detail = run_tests(
+            everything, None, timeout=3600.0, stop_early=False, rebuild=compiled
+        )
         if status != "passed":
             print(f"the clean run of the whole suite did not pass ({status}): {detail}")
             return 1
