@@ -630,3 +630,16 @@ def test_pivoted_cholesky_ranks_and_solves_as_numpy(rng: np.random.Generator) ->
     S = Q @ np.diag([1.0, 1e-12, 0.3]) @ Q.T
     assert pchol(S, 1e-15)[0] == 3
     assert pchol(S, 1e-11)[0] == 2
+
+
+def test_the_model_check_refuses_a_joint_its_own_parent_and_a_repeated_row() -> None:
+    arrays = CoreArrays.from_model(TREE)
+    arrays.parent[3] = 3  # pmc.h: parent[i] < i
+    with pytest.raises(InvalidArgument, match="parent index not below"):
+        _core(arrays)
+    _, arrays = _four_bar(3)
+    arrays.solver_rows = np.array([0, 0], dtype=np.int32)  # rows strictly increasing
+    with pytest.raises(InvalidArgument, match="solver rows"):
+        _core(arrays)
+    arrays.solver_rows = np.array([0, 1], dtype=np.int32)
+    assert _core(arrays).n_constraints == 3

@@ -2,7 +2,7 @@
 
 The full run (``tools/mutate.py``, about half an hour) is a scheduled job, ``.ci/mutation``;
 here every snippet must still match its file exactly once (an edit that changes one
-makes the mutant stale: update it in ``tools/mutants.toml``), and four mutants from
+makes the mutant stale: update it in ``tools/mutants.toml``), and five mutants from
 different modules are applied to a copy of the source tree and run against the test that
 must kill them.
 """
@@ -54,6 +54,11 @@ MODULES = {
     "calibration": 48,
     "study": 58,
     "machine/file": 40,
+    # the compiled chain core (tools/mutants/core.toml; its C is rebuilt per mutant)
+    "core/kin": 30,
+    "core/solve": 18,
+    "core/linalg": 10,
+    "core/chain": 22,
 }
 
 
@@ -93,15 +98,20 @@ SMOKE = [
         "c-fk-angles-not-unwrapped",
         "tests/test_linuxcnc.py::test_c_fk_keeps_whole_turns_of_the_guess",
     ),
+    # a mutant of the chain core's C: killed only if the copy's extension is rebuilt from it
+    (
+        "kin-point-closure-sign",
+        "tests/test_core_oracles.py::test_four_bar_residuals_are_its_hand_geometry",
+    ),
 ]
 
 
 @pytest.mark.parametrize(("mutant_id", "test"), SMOKE, ids=[m for m, _ in SMOKE])
 @pytest.mark.slow
 def test_chosen_mutants_are_killed(mutant_id: str, test: str) -> None:
-    if "linuxcnc" in test and shutil.which("gcc") is None:
-        pytest.skip("the C mutant needs gcc to compile its harness")
     mutant = next(m for m in LIST.mutants if m.id == mutant_id)
+    if ("linuxcnc" in test or MUTATE.builds_extension(mutant.file)) and shutil.which("gcc") is None:
+        pytest.skip("the C mutant needs gcc to compile its harness or the compiled core")
     status, _, detail = MUTATE.run_tests([test], mutant, timeout=300.0)
     assert status == "failed", f"{mutant_id} against {test}: {status} {detail}"
     assert test.split("::")[1] in detail
