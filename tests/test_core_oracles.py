@@ -643,3 +643,21 @@ def test_the_model_check_refuses_a_joint_its_own_parent_and_a_repeated_row() -> 
         _core(arrays)
     arrays.solver_rows = np.array([0, 1], dtype=np.int32)
     assert _core(arrays).n_constraints == 3
+
+
+def test_a_wrist_reaches_every_orientation_in_its_guess_mode() -> None:
+    """A ZYX spherical joint: rotation IK, square; far targets take the continuation
+    along the geodesic from the guess's orientation (a Newton from the guess may turn
+    into the other mode, cos q1 < 0). Whatever path it takes, the answer reaches R."""
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelSphericalZYX(), _se3(), "wrist")
+    cc = _core(CoreArrays.from_model(model), {"hand": (j, _row(np.eye(3), [0, 0, 0]))})
+    guess = np.array([0.1, 0.2, 0.3])
+    for k in range(40):
+        R = Rotation.random(random_state=k).as_matrix()
+        assert cc.solve_ik("hand", None, R, guess) == 0, k
+        q = cc.q_out
+        np.testing.assert_allclose(
+            _rot([0, 0, 1], q[0]) @ _rot([0, 1, 0], q[1]) @ _rot([1, 0, 0], q[2]), R, atol=1e-10
+        )
+        assert math.cos(q[1]) > 0.0  # the guess's mode (det of the rotation rows, cos q1)
