@@ -625,10 +625,10 @@ def test_pivoted_cholesky_ranks_and_solves_as_numpy(rng: np.random.Generator) ->
             assert np.all(x[perm[r:]] == 0.0)  # the dropped unknowns are 0
             if r == n:
                 np.testing.assert_allclose(x, np.linalg.solve(S, b), rtol=1e-8)
-    # a pivot of 1e-12 of the largest is kept at rtol 1e-15, dropped at 1e-11
+    # a pivot of about 1e-12 of the largest is kept at rtol 1e-14, dropped at 1e-11
     Q = _rot([1, 2, 3], 0.7)
     S = Q @ np.diag([1.0, 1e-12, 0.3]) @ Q.T
-    assert pchol(S, 1e-15)[0] == 3
+    assert pchol(S, 1e-14)[0] == 3
     assert pchol(S, 1e-11)[0] == 2
 
 
