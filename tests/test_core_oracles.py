@@ -643,6 +643,12 @@ def test_the_model_check_refuses_a_joint_its_own_parent_and_a_repeated_row() -> 
         _core(arrays)
     arrays.solver_rows = np.array([0, 1], dtype=np.int32)
     assert _core(arrays).n_constraints == 3
+    # without solver rows, every closure row is one (3 of a '3d', 6 of a '6d')
+    model, _ = _four_bar(3)
+    for rows in (3, 6):
+        closure = (rows, 2, _se3(p=(B_, 0, 0)), 3, _se3(p=(C_, 0, 0)))
+        arr = CoreArrays.from_model(model, [closure, closure], actuated_joints=[1])
+        assert list(arr.solver_rows) == list(range(2 * rows)) and arr.nrows == 2 * rows
 
 
 def test_a_wrist_reaches_every_orientation_in_its_guess_mode() -> None:
