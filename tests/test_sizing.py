@@ -202,3 +202,29 @@ def test_cli_size_rejects_bad_drive_values(capsys, flag: str, value: str, needle
     code = main(["size", flag, value])
     err = capsys.readouterr().err
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_one_axis_record_for_both_sizings_with_the_json_keys_users_see(mech, traj) -> None:
+    """`pm-pin size --json` keeps its slider keys; `machine size` its effort keys with units."""
+    from pm_pin.drive.axis_sizing import AxisSizing, size_axes
+    from pm_pin.drive.transmission import AxisDrive, Gearbox
+
+    rep = size_drive(mech, traj)
+    row = rep.to_dict()["axes"][1]
+    a = rep.axes[1]
+    assert type(a) is AxisSizing
+    assert list(row)[:3] == ["axis", "peak_force_N", "rms_force_N"]
+    assert not {"joint", "kind", "effort_unit", "peak_effort", "rms_effort"} & set(row)
+    f = rep.profile.force[:, 1]  # the record's effort is the profile's force, by hand
+    assert row["peak_force_N"] == pytest.approx(np.max(np.abs(f)), rel=1e-12)
+    assert row["rms_force_N"] == pytest.approx(math.sqrt(np.mean(f**2)), rel=1e-12)
+    assert row["axis"] == 2 and row["binding"] == a.binding
+    d = Drive()
+    gear = AxisDrive(d.motor, Gearbox("g", 5.0), d.microsteps, d.supply_voltage)
+    prof = rep.profile
+    other = size_axes(prof.t, prof.s, prof.sdot, prof.sddot, prof.force, [gear] * 3)
+    assert type(other.axes[0]) is AxisSizing
+    grow = other.to_dict()["axes"][0]
+    assert grow["kind"] == "revolute" and grow["joint"] == "axis1"
+    assert grow["peak_effort_N_m"] == pytest.approx(np.max(np.abs(prof.force[:, 0])), rel=1e-12)
+    assert "peak_effort" not in grow and "effort_unit" not in grow

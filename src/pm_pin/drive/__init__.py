@@ -6,11 +6,12 @@ turns them into motor torque, speed and step pulses, and checks them against
 the motor's pull-out curve and the step generator's limits.
 """
 
+from pm_pin.drive.axis_sizing import AxisSizing
 from pm_pin.drive.drive import Drive
 from pm_pin.drive.limits import JointLimits, joint_limits, standstill_force
 from pm_pin.drive.motor import MOTORS, StepperMotor
 from pm_pin.drive.screw import SCREWS, STEEL_DENSITY, LeadScrew
-from pm_pin.drive.sizing import AxisSizing, SizingReport, plot_sizing, size_profile
+from pm_pin.drive.sizing import SizingReport, plot_sizing, size_profile
 from pm_pin.drive.stepgen import (
     StepGenerator,
     StepSchedule,

@@ -1,8 +1,11 @@
 """Sizing of machine axes, each with its own drive: screw, belt or gear (:class:`AxisDrive`).
 
-The per-axis check of :func:`pm_pin.drive.sizing.size_profile` for axes that
-need not share one drive nor be prismatic. Per sample, for the joint effort f
-[N or N m], rate v and acceleration a of one axis:
+The one record of an axis's sizing (:class:`AxisSizing`) and the one per-axis
+check (:func:`axis_records`), shared by :func:`size_axes` (any machine, a drive
+per axis) and :func:`pm_pin.drive.sizing.size_profile` (the paper's three
+sliders on one :class:`~pm_pin.drive.Drive`, rail friction added to the force
+first). Per sample, for the joint effort f [N or N m], rate v and acceleration
+a of one axis:
 
     T = transmission torque(f, v) + (J_rotor + J_transmission) * motor acceleration   [N m]
     margin = T_pull-out(motor speed) / (safety factor x |T|)       (its minimum: >= 1 passes)
@@ -37,20 +40,31 @@ DEFAULT_SAFETY_FACTOR = 1.5
 
 
 @dataclass(frozen=True)
-class AxisCheck:
-    """One axis along the motion (efforts in N for prismatic, N m for revolute joints).
+class AxisSizing:
+    """Sizing of one axis along the motion: the one record of :func:`size_axes` (any
+    machine) and of :func:`pm_pin.drive.sizing.size_profile` (the paper's sliders).
+
+    Efforts are in N for a prismatic joint, N m for a revolute one.
 
     Attributes:
-        axis: 1-based; joint: its name; kind: ``"prismatic"`` or ``"revolute"``.
-        effort_unit: ``"N"`` or ``"N_m"``.
-        peak_effort, rms_effort: Joint effort |f| peak and RMS.
+        axis: 1-based (the paper's leg number); joint: its name; kind: ``"prismatic"``
+            or ``"revolute"``; effort_unit: ``"N"`` or ``"N_m"``.
+        peak_effort, rms_effort: Joint effort |f| peak and RMS [N or N m].
         peak_speed_rpm: Largest motor speed [rev/min].
-        peak_torque_Nm: Largest |T| at the motor [N m].
-        worst_torque_Nm, available_torque_Nm, worst_time_s: Where the margin is least.
-        torque_margin: min T_available / (safety factor x |T|).
-        peak_step_rate_per_s, max_step_rate_per_s, step_limit, step_utilisation: Steps.
-        inertia_ratio: Reflected load inertia over the rotor's.
-        passed: margin >= 1 and step utilisation <= 1; binding: in words.
+        peak_torque_Nm: Largest |torque| demanded at the motor [N m].
+        worst_torque_Nm: Torque demanded where the margin is smallest [N m].
+        available_torque_Nm: Pull-out torque at that sample's speed [N m].
+        worst_time_s: When the margin is smallest [s].
+        torque_margin: min T_available / (safety factor x |T|) (>= 1 passes).
+        peak_step_rate_per_s: Largest step rate [steps/s].
+        max_step_rate_per_s: Step generator limit [steps/s].
+        step_limit: Which step-generator limit binds first.
+        step_utilisation: Demand / limit of that limit (<= 1 passes).
+        inertia_ratio: Load inertia reflected to the motor (the effective load at
+            home, from the mass matrix on the constraint manifold) over the rotor
+            inertia (steppers: keep it under about 10).
+        passed: Torque margin >= 1 and step utilisation <= 1.
+        binding: The constraint closest to failing, in words.
     """
 
     axis: int
@@ -79,12 +93,134 @@ class AxisCheck:
         t = 1.0 / self.torque_margin if self.torque_margin > 0 else math.inf
         return max(t, self.step_utilisation)
 
+    @property
+    def peak_force_N(self) -> float:
+        """:attr:`peak_effort` by the paper's name (a slider's force [N])."""
+        return self.peak_effort
+
+    @property
+    def rms_force_N(self) -> float:
+        """:attr:`rms_effort` by the paper's name (a slider's force [N])."""
+        return self.rms_effort
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready row, the unit in every key: ``peak_effort_N`` or ``peak_effort_N_m``..."""
+        row = asdict(self)
+        u = row.pop("effort_unit")
+        row[f"peak_effort_{u}"] = row.pop("peak_effort")
+        row[f"rms_effort_{u}"] = row.pop("rms_effort")
+        return row
+
+    def slider_dict(self) -> dict[str, Any]:
+        """JSON-ready row of a slider (``pm-pin size``'s keys): ``axis``, ``peak_force_N``,
+        ``rms_force_N``, then the shared fields (no joint, kind or unit)."""
+        row = asdict(self)
+        for k in ("joint", "kind", "effort_unit"):
+            del row[k]
+        axis = row.pop("axis")
+        peak, rms = row.pop("peak_effort"), row.pop("rms_effort")
+        return {"axis": axis, "peak_force_N": peak, "rms_force_N": rms, **row}
+
+
+#: The former name of :class:`AxisSizing` (one record for every axis since issue 24).
+AxisCheck = AxisSizing
+
+
+def axis_records(
+    t: FloatArray,
+    position: FloatArray,
+    rate: FloatArray,
+    acceleration: FloatArray,
+    effort: FloatArray,
+    speed: FloatArray,
+    torque: FloatArray,
+    available: FloatArray,
+    *,
+    scales: Sequence[float],
+    stepgen: StepGenerator,
+    safety_factor: float,
+    reflected: Sequence[float],
+    rotor_inertia: Sequence[float],
+    joints: Sequence[str],
+    kinds: Sequence[str],
+) -> tuple[list[AxisSizing], list[StepTimingReport]]:
+    """The per-axis checks shared by :func:`size_axes` and
+    :func:`~pm_pin.drive.sizing.size_profile`, once the motor's side is known.
+
+    Args:
+        t: Times [s], (N,).
+        position, rate, acceleration: Joint values [m or rad] and their rates, (N, na).
+        effort: Joint efforts [N or N m], (N, na), the ones the torque is for.
+        speed: Motor speed [rad/s], (N, na).
+        torque: Motor torque demanded [N m], (N, na).
+        available: Pull-out torque at that speed [N m], (N, na).
+        scales: Steps per joint unit [steps/m or steps/rad], per axis.
+        stepgen: The step generator.
+        safety_factor: Required torque ratio, >= 1.
+        reflected: Load inertia reflected to each motor [kg m^2].
+        rotor_inertia: Each motor's rotor inertia [kg m^2].
+        joints, kinds: Each axis's name and joint kind.
+
+    Returns:
+        One :class:`AxisSizing` per axis and each axis's step timing.
+    """
+    demand = safety_factor * np.abs(torque)
+    if not (np.all(np.isfinite(demand)) and np.all(np.isfinite(available))):
+        raise ValueError(
+            "the torque demand or supply is not finite along the motion: check the "
+            "trajectory and drive values"
+        )
+    with np.errstate(divide="ignore"):
+        margin = np.where(demand > 0, available / demand, np.inf)
+    axes, timings = [], []
+    for i in range(torque.shape[1]):
+        k = int(np.argmin(margin[:, i]))
+        timing = step_timing(t, position[:, i], scales[i], stepgen, rate[:, i], acceleration[:, i])
+        timings.append(timing)
+        t_margin = float(margin[k, i])
+        rpm = float(np.abs(speed[k, i])) * 60 / (2 * math.pi)
+        torque_use = 1.0 / t_margin if t_margin > 0 else math.inf
+        if torque_use >= timing.utilisation:
+            binding = (
+                f"torque at {rpm:.0f} rpm (t = {t[k]:.3f} s): needs {abs(torque[k, i]):.4f} N m "
+                f"x {safety_factor:g}, motor gives {available[k, i]:.4f} N m"
+            )
+        else:
+            binding = (
+                f"step generator {timing.binding.replace('_', ' ')} "
+                f"({timing.utilisation:.0%} of its limit)"
+            )
+        axes.append(
+            AxisSizing(
+                axis=i + 1,
+                joint=joints[i],
+                kind=kinds[i],
+                effort_unit="N" if kinds[i] == "prismatic" else "N_m",
+                peak_effort=float(np.max(np.abs(effort[:, i]))),
+                rms_effort=float(np.sqrt(np.mean(effort[:, i] ** 2))),
+                peak_speed_rpm=float(np.max(np.abs(speed[:, i]))) * 60 / (2 * math.pi),
+                peak_torque_Nm=float(np.max(np.abs(torque[:, i]))),
+                worst_torque_Nm=float(torque[k, i]),
+                available_torque_Nm=float(available[k, i]),
+                worst_time_s=float(t[k]),
+                torque_margin=t_margin,
+                peak_step_rate_per_s=timing.peak_step_rate,
+                max_step_rate_per_s=timing.max_step_rate,
+                step_limit=timing.binding,
+                step_utilisation=timing.utilisation,
+                inertia_ratio=reflected[i] / rotor_inertia[i],
+                passed=bool(t_margin >= 1.0 and timing.utilisation <= 1.0),
+                binding=binding,
+            )
+        )
+    return axes, timings
+
 
 @dataclass
 class AxesReport:
     """Per-axis sizing along one motion, with the data for the plot."""
 
-    axes: list[AxisCheck]
+    axes: list[AxisSizing]
     drives: tuple[AxisDrive, ...]
     trajectory: str
     payload_kg: float
@@ -109,10 +245,7 @@ class AxesReport:
         """JSON-ready summary, the unit in every key."""
         axes = []
         for a, d in zip(self.axes, self.drives, strict=True):
-            row = asdict(a)
-            u = row.pop("effort_unit")
-            row[f"peak_effort_{u}"] = row.pop("peak_effort")
-            row[f"rms_effort_{u}"] = row.pop("rms_effort")
+            row = a.to_dict()
             row["motor"] = d.motor.name
             row["transmission"] = d.transmission.name
             row["microsteps"] = d.microsteps
@@ -191,53 +324,26 @@ def size_axes(
         speed[:, i] = d.motor_speed(v[:, i])
         torque[:, i] = d.motor_torque(f[:, i], v[:, i], acc[:, i])
         avail[:, i] = d.motor.pullout_torque(speed[:, i], d.supply_voltage)
-    demand = safety_factor * np.abs(torque)
-    if not (np.all(np.isfinite(demand)) and np.all(np.isfinite(avail))):
-        raise ValueError("the torque demand or supply is not finite along the motion")
-    with np.errstate(divide="ignore"):
-        margin = np.where(demand > 0, avail / demand, np.inf)
-    axes, timings = [], []
-    for i, d in enumerate(drives):
-        k = int(np.argmin(margin[:, i]))
-        timing = step_timing(tt, pos[:, i], d.scale, gen, v[:, i], acc[:, i])
-        timings.append(timing)
-        t_margin = float(margin[k, i])
-        rpm = float(np.abs(speed[k, i])) * 60 / (2 * math.pi)
-        torque_use = 1.0 / t_margin if t_margin > 0 else math.inf
-        if torque_use >= timing.utilisation:
-            binding = (
-                f"torque at {rpm:.0f} rpm (t = {tt[k]:.3f} s): needs {abs(torque[k, i]):.4f} N m "
-                f"x {safety_factor:g}, motor gives {avail[k, i]:.4f} N m"
-            )
-        else:
-            binding = (
-                f"step generator {timing.binding.replace('_', ' ')} "
-                f"({timing.utilisation:.0%} of its limit)"
-            )
-        reflected = float(m_eff[i]) * (d.transmission.lead / (2.0 * math.pi)) ** 2
-        axes.append(
-            AxisCheck(
-                axis=i + 1,
-                joint=names[i],
-                kind=d.joint_kind,
-                effort_unit="N" if d.joint_kind == "prismatic" else "N_m",
-                peak_effort=float(np.max(np.abs(f[:, i]))),
-                rms_effort=float(np.sqrt(np.mean(f[:, i] ** 2))),
-                peak_speed_rpm=float(np.max(np.abs(speed[:, i]))) * 60 / (2 * math.pi),
-                peak_torque_Nm=float(np.max(np.abs(torque[:, i]))),
-                worst_torque_Nm=float(torque[k, i]),
-                available_torque_Nm=float(avail[k, i]),
-                worst_time_s=float(tt[k]),
-                torque_margin=t_margin,
-                peak_step_rate_per_s=timing.peak_step_rate,
-                max_step_rate_per_s=timing.max_step_rate,
-                step_limit=timing.binding,
-                step_utilisation=timing.utilisation,
-                inertia_ratio=reflected / d.motor.rotor_inertia,
-                passed=bool(t_margin >= 1.0 and timing.utilisation <= 1.0),
-                binding=binding,
-            )
-        )
+    axes, timings = axis_records(
+        tt,
+        pos,
+        v,
+        acc,
+        f,
+        speed,
+        torque,
+        avail,
+        scales=[d.scale for d in drives],
+        stepgen=gen,
+        safety_factor=safety_factor,
+        reflected=[
+            float(m_eff[i]) * (d.transmission.lead / (2.0 * math.pi)) ** 2
+            for i, d in enumerate(drives)
+        ],
+        rotor_inertia=[d.motor.rotor_inertia for d in drives],
+        joints=names,
+        kinds=[d.joint_kind for d in drives],
+    )
     return AxesReport(
         axes, tuple(drives), trajectory, payload_kg, safety_factor, tt, speed, torque, timings
     )

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,8 +30,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from pm_pin import validate
 from pm_pin._io import write_png
+from pm_pin.drive.axis_sizing import AxisSizing, axis_records
 from pm_pin.drive.drive import Drive
-from pm_pin.drive.stepgen import StepTimingReport, step_timing
+from pm_pin.drive.stepgen import StepTimingReport
 from pm_pin.errors import InvalidArgument
 from pm_pin.palette import leg_colour, warning_colour
 
@@ -39,48 +40,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.chain.dynamics import ForceProfile
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class AxisSizing:
-    """Sizing of one axis (one slider) along the motion.
-
-    Attributes:
-        axis: Leg number, 1..3.
-        peak_force_N, rms_force_N: Slider force |f| peak and RMS [N].
-        peak_speed_rpm: Largest motor speed [rev/min].
-        peak_torque_Nm: Largest |torque| demanded at the motor [N m].
-        worst_torque_Nm: Torque demanded where the margin is smallest [N m].
-        available_torque_Nm: Pull-out torque at that sample's speed [N m].
-        worst_time_s: When the margin is smallest [s].
-        torque_margin: min T_available / (safety factor x |T|) (>= 1 passes).
-        peak_step_rate_per_s: Largest step rate [steps/s].
-        max_step_rate_per_s: Step generator limit [steps/s].
-        step_limit: Which step-generator limit binds first.
-        step_utilisation: Demand / limit of that limit (<= 1 passes).
-        inertia_ratio: Load inertia reflected to the motor (effective slider
-            mass at home, from the mass matrix on the constraint manifold) over
-            the rotor inertia (steppers: keep it under about 10).
-        passed: Torque margin >= 1 and step utilisation <= 1.
-        binding: The constraint closest to failing, in words.
-    """
-
-    axis: int
-    peak_force_N: float
-    rms_force_N: float
-    peak_speed_rpm: float
-    peak_torque_Nm: float
-    worst_torque_Nm: float
-    available_torque_Nm: float
-    worst_time_s: float
-    torque_margin: float
-    peak_step_rate_per_s: float
-    max_step_rate_per_s: float
-    step_limit: str
-    step_utilisation: float
-    inertia_ratio: float
-    passed: bool
-    binding: str
 
 
 @dataclass
@@ -119,7 +78,7 @@ class SizingReport:
             "steps_per_mm": d.steps_per_mm,
             "screw_self_locking": d.screw.self_locking,
             "screw_efficiency": d.screw.efficiency,
-            "axes": [asdict(a) for a in self.axes],
+            "axes": [a.slider_dict() for a in self.axes],
         }
 
     def available_torque_from(self) -> str:
@@ -206,58 +165,24 @@ def size_profile(
     speed = drv.motor_speed(prof.sdot)
     torque = bare.motor_torque(prof.force, prof.sdot, prof.sddot)
     avail = drv.pullout_torque(speed)
-    demand = drv.safety_factor * np.abs(torque)
-    if not (np.all(np.isfinite(demand)) and np.all(np.isfinite(avail))):
-        raise ValueError(
-            "the torque demand or supply is not finite along the motion: check the "
-            "trajectory and drive values"
-        )
-    with np.errstate(divide="ignore"):
-        margin = np.where(demand > 0, avail / demand, np.inf)
     m_eff = np.broadcast_to(np.asarray(effective_mass, dtype=float), (n_axes,))
-    axes = []
-    timings: list[StepTimingReport] = []
-    for i in range(n_axes):
-        k = int(np.argmin(margin[:, i]))
-        timing: StepTimingReport = step_timing(
-            prof.t, prof.s[:, i], drv.steps_per_m, drv.stepgen, prof.sdot[:, i], prof.sddot[:, i]
-        )
-        timings.append(timing)
-        reflected = drv.screw.reflected_inertia(float(m_eff[i]))
-        t_margin = float(margin[k, i])
-        rpm = float(np.abs(speed[k, i])) * 60 / (2 * math.pi)
-        torque_fails = 1.0 / t_margin if t_margin > 0 else math.inf
-        if torque_fails >= timing.utilisation:
-            binding = (
-                f"torque at {rpm:.0f} rpm (t = {prof.t[k]:.3f} s): needs "
-                f"{abs(torque[k, i]):.4f} N m x {drv.safety_factor:g}, motor gives "
-                f"{avail[k, i]:.4f} N m"
-            )
-        else:
-            binding = (
-                f"step generator {timing.binding.replace('_', ' ')} "
-                f"({timing.utilisation:.0%} of its limit)"
-            )
-        axes.append(
-            AxisSizing(
-                axis=i + 1,
-                peak_force_N=float(np.max(np.abs(prof.force[:, i]))),
-                rms_force_N=float(np.sqrt(np.mean(prof.force[:, i] ** 2))),
-                peak_speed_rpm=float(np.max(np.abs(speed[:, i]))) * 60 / (2 * math.pi),
-                peak_torque_Nm=float(np.max(np.abs(torque[:, i]))),
-                worst_torque_Nm=float(torque[k, i]),
-                available_torque_Nm=float(avail[k, i]),
-                worst_time_s=float(prof.t[k]),
-                torque_margin=t_margin,
-                peak_step_rate_per_s=timing.peak_step_rate,
-                max_step_rate_per_s=timing.max_step_rate,
-                step_limit=timing.binding,
-                step_utilisation=timing.utilisation,
-                inertia_ratio=reflected / drv.motor.rotor_inertia,
-                passed=bool(t_margin >= 1.0 and timing.utilisation <= 1.0),
-                binding=binding,
-            )
-        )
+    axes, timings = axis_records(
+        prof.t,
+        prof.s,
+        prof.sdot,
+        prof.sddot,
+        prof.force,
+        speed,
+        torque,
+        avail,
+        scales=[drv.steps_per_m] * n_axes,
+        stepgen=drv.stepgen,
+        safety_factor=drv.safety_factor,
+        reflected=[drv.screw.reflected_inertia(float(m_eff[i])) for i in range(n_axes)],
+        rotor_inertia=[drv.motor.rotor_inertia] * n_axes,
+        joints=[f"slider{i + 1}" for i in range(n_axes)],
+        kinds=["prismatic"] * n_axes,
+    )
     return SizingReport(axes, drv, prof.name, payload_kg, prof, speed, torque, timings)
 
 
