@@ -182,8 +182,16 @@ def _bcast3(x: ArrayLike | float, shape: tuple[int, ...], what: str) -> FloatArr
         ) from None
 
 
-class Dynamics(ChainDynamics):
-    """Inverse and forward dynamics of one mechanism.
+class Dynamics:
+    """Inverse and forward dynamics of one mechanism, in the paper's terms.
+
+    It holds the generic constrained dynamics of its chain as :attr:`chain`
+    (a :class:`~pm_pin.chain.dynamics.ChainDynamics`: efforts, motion, forward
+    dynamics and simulation in joint terms q, v, a) rather than inheriting from
+    it: its own :meth:`inverse_dynamics` takes the platform's motion (R, omega,
+    omega_dot) and :meth:`simulate` the duration first and a start orientation,
+    where the chain's take q and actuated rates (``dyn.chain.inverse_dynamics(q,
+    qa_dot, qa_ddot)``, ``dyn.chain.simulate(q0, ...)``).
 
     Args:
         cm: Its Pinocchio model.
@@ -191,9 +199,14 @@ class Dynamics(ChainDynamics):
     """
 
     def __init__(self, cm: PsusModel, kinematics: ClosedFormKinematics) -> None:
-        super().__init__(cm)
+        #: The chain's generic dynamics (shares its pin.Data with this object).
+        self.chain = ChainDynamics(cm)
+        self.cm = cm
+        self.model: pin.Model = self.chain.model
+        self.data: pin.Data = self.chain.data
+        self.nv: int = self.chain.nv
+        self.idx_actuated = self.chain.idx_actuated
         self.kinematics = kinematics
-        cm = self.cm
         model = self.model
         self.idx_s = np.asarray(cm.idx_actuated)
         self.travel_offset = np.asarray(cm.travel_offset, dtype=float)
@@ -213,6 +226,32 @@ class Dynamics(ChainDynamics):
         # first use
         self._cmotion: MotionKernel | None = None
         self._cmotion_tried = False
+
+    # ------------------------------------------- the chain's dynamics, in joint terms
+    def efforts(self, q: FloatArray, v: FloatArray, a: FloatArray, V: FloatArray) -> FloatArray:
+        """Slider forces [N] tau = V^T rnea(q, v, a) per sample (N, 3): the chain's
+        :meth:`~pm_pin.chain.dynamics.ChainDynamics.efforts`."""
+        return self.chain.efforts(q, v, a, V)
+
+    def motion(
+        self, q: ArrayLike, qa_dot: ArrayLike, qa_ddot: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """v, a and V at q for slider-joint rates [m/s] and accelerations [m/s^2]: the
+        chain's :meth:`~pm_pin.chain.dynamics.ChainDynamics.motion`."""
+        return self.chain.motion(q, qa_dot, qa_ddot)
+
+    def effective_inertia(self, q: ArrayLike) -> FloatArray:
+        """Per slider, the load mass it feels at q [kg]: diag(V^T M V), the chain's
+        :meth:`~pm_pin.chain.dynamics.ChainDynamics.effective_inertia`."""
+        return self.chain.effective_inertia(q)
+
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, effort: ArrayLike, kp: float = 0.0, kd: float = 0.0
+    ) -> FloatArray:
+        """Joint accelerations (nv,) under slider forces ``effort`` [N] (3,): the chain's
+        :meth:`~pm_pin.chain.dynamics.ChainDynamics.forward_dynamics` (Baumgarte gains
+        ``kp`` [1/s^2], ``kd`` [1/s])."""
+        return self.chain.forward_dynamics(q, v, effort, kp, kd)
 
     def _prepare_scalar(self) -> None:
         """Plain-float copies of the geometry for the motion kernel (built on first use)."""
@@ -748,7 +787,7 @@ class Dynamics(ChainDynamics):
         return ForceProfile(traj.t, f, st.s, st.sdot, st.sddot, traj.name)
 
     # ---------------------------------------------------------- forward dynamics
-    def simulate(  # type: ignore[override]
+    def simulate(
         self,
         duration: float,
         slider_force: Callable[[float, FloatArray, FloatArray], ArrayLike],
@@ -765,7 +804,7 @@ class Dynamics(ChainDynamics):
         integrator, the Baumgarte defaults and ``armature``.
         """
         q0 = self._rest_configuration(np.eye(3) if R0 is None else R0)
-        res = super().simulate(q0, duration, slider_force, dt, armature=armature, kp=kp, kd=kd)
+        res = self.chain.simulate(q0, duration, slider_force, dt, armature=armature, kp=kp, kd=kd)
         return MechanismSimulation(
             res.t,
             res.q,
