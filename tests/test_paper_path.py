@@ -1,0 +1,114 @@
+"""The paper's commands and the machine path on the paper's machine give the same numbers.
+
+``pm-pin size``, ``plan`` and ``workspace`` keep their own front ends; these tests
+hold their library calls to the machine path (PaperEngine with
+``machines/psus_paper``) to 1e-9 relative where both answer the same question,
+and pin the one documented difference (rail friction, which only the paper's
+planner models). ``tools/paperpath_compare.py`` prints the same comparison.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pm_pin.drive import Drive
+from pm_pin.drive.axis_sizing import size_axes
+from pm_pin.machine.engines import PaperEngine
+from pm_pin.machine.model import Machine
+from pm_pin.machine.moves import paper_rotation
+from pm_pin.machine.protocol import PoseMotion
+from pm_pin.machine.sizing import size_drive
+from pm_pin.machine.workspace import Cause, Slice, map_slice, task_poses
+from pm_pin.planning import time_optimal
+from pm_pin.planning.machine_topp import plan_machine
+from pm_pin.planning.path import path_from_spec
+from pm_pin.psus.mechanism import Mechanism
+from pm_pin.psus.workspace import LimitEvaluator, WorkspaceLimits
+from pm_pin.trajectory import paper_motion
+
+MACHINE = Path(__file__).resolve().parents[1] / "machines/psus_paper/psus_paper.toml"
+
+
+@pytest.fixture(scope="module")
+def mech() -> Mechanism:
+    return Mechanism()
+
+
+@pytest.fixture(scope="module")
+def machine() -> Machine:
+    return Machine.load(MACHINE)
+
+
+def test_size_through_the_machine_file_drives_equals_pm_pin_size(mech, machine) -> None:
+    """The machine file's drives are the paper's default drive: the same margins."""
+    drive = Drive()
+    traj = paper_motion("y", duration_s=0.5, samples=101, profile="smooth")
+    old = size_drive(mech, traj, drive)
+    eng = PaperEngine(mech)
+    z = np.zeros((len(traj.t), 3))
+    mo = eng.motion(PoseMotion(z, traj.R, z, traj.omega, z, traj.omega_dot))
+    new = size_axes(
+        traj.t,
+        mo.position,
+        mo.rate,
+        mo.acceleration,
+        mo.effort,
+        [a.drive for a in machine.actuators],
+        effective_inertia=eng.effective_inertia(),
+        stepgen=drive.stepgen,
+        safety_factor=drive.safety_factor,
+    )
+    for a, b in zip(old.axes, new.axes, strict=True):
+        assert b.torque_margin == pytest.approx(a.torque_margin, rel=1e-9)
+        assert b.step_utilisation == pytest.approx(a.step_utilisation, rel=1e-9)
+        assert b.peak_effort == pytest.approx(a.peak_effort, rel=1e-9)
+
+
+def _plans(mech, machine, limits, drive, name="xyz", grid=60):
+    old = time_optimal(
+        mech, path_from_spec(f"paper-{name}", 10.0, "smooth"), drive, limits=limits, grid=grid
+    )
+    eng = PaperEngine(mech)
+    P, R = eng.home_pose()
+    new = plan_machine(
+        machine, paper_rotation(P, R, name, 10.0), limits=limits, grid=grid, engine=eng
+    )  # type: ignore[arg-type]
+    return old, new
+
+
+@pytest.mark.parametrize(("limits", "name"), [("drive", "xyz"), ("all", "x")])
+def test_plan_duration_equals_the_machine_planners_without_rail_friction(
+    mech, machine, limits, name
+) -> None:
+    old, new = _plans(mech, machine, limits, Drive(), name)
+    assert float(new.t[-1]) == pytest.approx(old.optimal.duration, rel=1e-9)
+    # the grid's speeds too, not only their sum (s' = sqrt(x))
+    assert np.sqrt(new.x) == pytest.approx(old.optimal.s_dot, rel=1e-6, abs=1e-9)
+
+
+def test_rail_friction_is_the_documented_difference(mech, machine) -> None:
+    """Only the paper's planner adds rail friction: with 5 N of Coulomb friction its
+    plan is slower, by 1.7e-4 relative on paper-xyz (docs/planning.md)."""
+    old, new = _plans(mech, machine, "drive", Drive(rail_coulomb=5.0), grid=200)
+    free, _ = _plans(mech, machine, "drive", Drive(), grid=200)
+    assert old.optimal.duration > free.optimal.duration
+    assert float(new.t[-1]) == pytest.approx(free.optimal.duration, rel=1e-9)
+    assert 1e-5 < old.optimal.duration / float(new.t[-1]) - 1.0 < 1e-3
+
+
+def test_workspace_slice_uses_the_papers_evaluator(mech) -> None:
+    """The machine path's A-B map classifies each pose as ``pm-pin workspace`` does."""
+    eng = PaperEngine(mech)
+    u = np.radians(np.arange(-40.0, 40.0 + 1e-9, 8.0))
+    mp = map_slice(eng, Slice("A-B", ("A", "B"), u, u, np.zeros(3)))
+    A, B = np.meshgrid(u, u, indexing="ij")
+    T = np.stack([A.ravel(), B.ravel(), np.zeros(A.size)], axis=1)
+    _, R = task_poses(eng, T)
+    direct = LimitEvaluator(
+        mech, WorkspaceLimits(max_type1_condition=1e4, max_type2_condition=1e4)
+    ).evaluate(R)
+    assert 0.1 < np.mean(direct.reason == 0) < 0.95  # a boundary crosses the slice
+    assert np.mean(mp.cause == Cause.OK) == pytest.approx(np.mean(direct.reason == 0), rel=1e-9)
