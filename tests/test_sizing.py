@@ -228,3 +228,27 @@ def test_one_axis_record_for_both_sizings_with_the_json_keys_users_see(mech, tra
     assert grow["kind"] == "revolute" and grow["joint"] == "axis1"
     assert grow["peak_effort_N_m"] == pytest.approx(np.max(np.abs(prof.force[:, 0])), rel=1e-12)
     assert "peak_effort" not in grow and "effort_unit" not in grow
+
+
+def test_axis_record_edges_by_hand(mech, traj) -> None:
+    """Utilisation is the larger of 1 / margin and step use; a still axis has an infinite
+    margin; the peak effort is of |f|; a NaN effort is refused."""
+    import dataclasses
+
+    from pm_pin.drive.axis_sizing import size_axes
+    from pm_pin.drive.transmission import AxisDrive
+
+    a = size_drive(mech, traj).axes[0]
+    assert dataclasses.replace(a, torque_margin=2.0, step_utilisation=0.9).utilisation == 0.9
+    assert dataclasses.replace(a, torque_margin=0.5, step_utilisation=0.1).utilisation == 2.0
+    d = Drive()
+    ax = AxisDrive(d.motor, d.screw, d.microsteps, d.supply_voltage)
+    t = np.linspace(0.0, 1.0, 11)
+    z = np.zeros((11, 1))
+    f = -np.linspace(1.0, 3.0, 11)[:, None]  # pushing back: every force negative
+    rep = size_axes(t, z, z, z, f, [ax])
+    assert rep.axes[0].peak_effort == 3.0  # |f| peak by hand
+    still = size_axes(t, z, z, z, z, [ax])  # no load, no motion: no torque at all
+    assert still.axes[0].torque_margin == math.inf and still.axes[0].passed
+    with pytest.raises(ValueError, match="not finite along the motion"):
+        size_axes(t, z, z, z, np.where(t[:, None] > 0.5, np.nan, f), [ax])
