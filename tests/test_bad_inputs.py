@@ -39,6 +39,8 @@ from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
 from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.drive.sizing import size_profile
+from pm_pin.machine.model import Machine
+from pm_pin.planning.limits import RailFrictionTorque
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.model import PsusModel
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
@@ -46,6 +48,12 @@ from pm_pin.rotations import exp_so3
 from pm_pin.trajectory import from_rotations, paper_motion, ramp
 
 MECH = pm_pin.Mechanism()
+DRIVES = tuple(
+    a.drive
+    for a in Machine.load(
+        Path(__file__).resolve().parents[1] / "machines/psus_paper/psus_paper.toml"
+    ).actuators
+)
 #: The numpy reference kinematics (the no-compiler path), for the rows that hold it too.
 MECH_PY = pm_pin.Mechanism(backend="python")
 EYE = np.eye(3)
@@ -253,6 +261,12 @@ NUMBERS: list[Case] = [
         "on_singular",
     ),  # type: ignore[call-overload]
     ("friction-negative", lambda: RailFriction(viscous=-1.0), InvalidArgument, "viscous"),
+    (
+        "rail-friction-limit-negative",
+        lambda: RailFrictionTorque(DRIVES, 2.0, 1e4, coulomb=-1.0),
+        InvalidArgument,
+        "rail Coulomb friction",
+    ),
     ("drive-voltage-nan", lambda: Drive(supply_voltage=np.nan), ValueError, "supply voltage"),
     (
         "map-coarse",

@@ -2,9 +2,9 @@
 
 ``pm-pin size``, ``plan`` and ``workspace`` keep their own front ends; these tests
 hold their library calls to the machine path (PaperEngine with
-``machines/psus_paper``) to 1e-9 relative where both answer the same question,
-and pin the one documented difference (rail friction, which only the paper's
-planner models). ``tools/paperpath_compare.py`` prints the same comparison.
+``machines/psus_paper``) to 1e-9 relative where both answer the same question
+(rail friction included: :class:`~pm_pin.planning.limits.RailFrictionTorque`).
+``tools/paperpath_compare.py`` prints the same comparison.
 """
 
 from __future__ import annotations
@@ -74,8 +74,14 @@ def _plans(mech, machine, limits, drive, name="xyz", grid=60):
     eng = PaperEngine(mech)
     P, R = eng.home_pose()
     new = plan_machine(
-        machine, paper_rotation(P, R, name, 10.0), limits=limits, grid=grid, engine=eng
-    )  # type: ignore[arg-type]
+        machine,
+        paper_rotation(P, R, name, 10.0),
+        limits=limits,
+        grid=grid,
+        engine=eng,  # type: ignore[arg-type]
+        rail_viscous=drive.rail_viscous,
+        rail_coulomb=drive.rail_coulomb,
+    )
     return old, new
 
 
@@ -89,14 +95,28 @@ def test_plan_duration_equals_the_machine_planners_without_rail_friction(
     assert np.sqrt(new.x) == pytest.approx(old.optimal.s_dot, rel=1e-6, abs=1e-9)
 
 
-def test_rail_friction_is_the_documented_difference(mech, machine) -> None:
-    """Only the paper's planner adds rail friction: with 5 N of Coulomb friction its
-    plan is slower, by 1.7e-4 relative on paper-xyz (docs/planning.md)."""
-    old, new = _plans(mech, machine, "drive", Drive(rail_coulomb=5.0), grid=200)
-    free, _ = _plans(mech, machine, "drive", Drive(), grid=200)
-    assert old.optimal.duration > free.optimal.duration
-    assert float(new.t[-1]) == pytest.approx(free.optimal.duration, rel=1e-9)
-    assert 1e-5 < old.optimal.duration / float(new.t[-1]) - 1.0 < 1e-3
+@pytest.mark.parametrize(
+    ("limits", "viscous", "coulomb"),
+    [("drive", 0.0, 5.0), ("drive", 20.0, 0.0), ("all", 30.0, 3.0)],
+)
+def test_rail_friction_plans_equal_the_papers(mech, machine, limits, viscous, coulomb) -> None:
+    """With rail friction (RailFrictionTorque) both planners give the same timing, and it is
+    slower than the frictionless one where the motors bind (by 1.7e-4 relative at 5 N
+    Coulomb on paper-xyz)."""
+    drive = Drive(rail_viscous=viscous, rail_coulomb=coulomb)
+    old, new = _plans(mech, machine, limits, drive, grid=200)
+    free, _ = _plans(mech, machine, limits, Drive(), grid=200)
+    assert float(new.t[-1]) == pytest.approx(old.optimal.duration, rel=1e-9)
+    assert np.sqrt(new.x) == pytest.approx(old.optimal.s_dot, rel=1e-6, abs=1e-9)
+    if limits == "drive":  # the motors bind: friction costs time
+        assert float(new.t[-1]) > free.optimal.duration * (1.0 + 1e-5)
+    else:  # the joint speed binds on paper-xyz: friction costs none
+        assert float(new.t[-1]) == pytest.approx(free.optimal.duration, rel=1e-9)
+    # the torque utilisation carries the friction too (the paper's from its sampled
+    # pull-out table, the machine's from the curve: within a sample's drop)
+    assert np.max(new.utilisation["torque"]) == pytest.approx(
+        np.max(old.utilisation["torque"]), rel=1e-4
+    )
 
 
 def test_workspace_slice_uses_the_papers_evaluator(mech) -> None:

@@ -90,11 +90,12 @@ def compare_plan(grid: int, limits: str, coulomb_N: float = 0.0) -> None:
         limits=limits,
         grid=grid,
         engine=eng,  # type: ignore[arg-type]
+        rail_coulomb=coulomb_N,
     )
     t_new = time.perf_counter() - t0
     print(
-        f"plan (paper-xyz, grid {grid}, limits {limits}, rail Coulomb {coulomb_N:g} N in the paper "
-        f"path only): time_optimal {t_old:.2f} s vs "
+        f"plan (paper-xyz, grid {grid}, limits {limits}, rail Coulomb {coulomb_N:g} N): "
+        f"time_optimal {t_old:.2f} s vs "
         f"plan_machine on PaperEngine {t_new:.2f} s"
     )
     row("duration s", float(old.duration), float(new.t[-1]))

@@ -41,6 +41,7 @@ from pm_pin.planning.limits import (
     JointSpeed,
     Limit,
     LimitContext,
+    RailFrictionTorque,
     Relinearisation,
     StepRate,
     Torque,
@@ -65,13 +66,22 @@ def machine_limits(
     limits: Literal["all", "drive"] = "all",
     stepgen: StepGenerator | None = None,
     safety_factor: float = DEFAULT_SAFETY_FACTOR,
+    rail_viscous: float = 0.0,
+    rail_coulomb: float = 0.0,
 ) -> list[Limit]:
     """The limits of ``machine``: torque, step rate (and step generator acceleration),
-    and with ``"all"`` the machine file's joint speed and acceleration."""
+    and with ``"all"`` the machine file's joint speed and acceleration. With rail
+    friction (``rail_viscous`` [N s/m], ``rail_coulomb`` [N], the paper's sliders) the
+    torque limit is :class:`~pm_pin.planning.limits.RailFrictionTorque`."""
     validate.choice(limits, "limits", ("all", "drive"))
     gen = StepGenerator() if stepgen is None else stepgen
     drives = tuple(a.drive for a in machine.actuators)
-    out: list[Limit] = [Torque(drives, safety_factor, gen.max_step_rate), StepRate(gen)]
+    torque: Torque = (
+        RailFrictionTorque(drives, safety_factor, gen.max_step_rate, rail_viscous, rail_coulomb)
+        if rail_viscous or rail_coulomb
+        else Torque(drives, safety_factor, gen.max_step_rate)
+    )
+    out: list[Limit] = [torque, StepRate(gen)]
     if gen.maxaccel > 0:
         out.append(Acceleration(gen.maxaccel, "step generator acceleration"))
     if limits == "all":
@@ -231,8 +241,15 @@ def _duration(s: FloatArray, x: FloatArray) -> float:
     return math.inf if np.any(speed <= 0) else float(np.sum(2.0 * np.diff(s) / speed))
 
 
-def _solve(ap: AxisPath, lims: list[Limit], guard: float, speed: FloatArray | None) -> Any:
-    """Solve, lowering bands that forbid rest and adding rest rows where the timing stops."""
+def _solve(
+    ap: AxisPath,
+    lims: list[Limit],
+    guard: float,
+    speed: FloatArray | None,
+    x_tangent: FloatArray | None = None,
+) -> Any:
+    """Solve, lowering bands that forbid rest and adding rest rows where the timing stops
+    (``x_tangent``: :attr:`Relinearisation.x_tangent` of the first build)."""
     n = len(ap)
     rest = np.zeros(n, dtype=bool)
     rest[[0, -1]] = True
@@ -240,7 +257,7 @@ def _solve(ap: AxisPath, lims: list[Limit], guard: float, speed: FloatArray | No
     cw = torque.motor_speed_per_rate(ap.d1)
     while True:
         sp = speed
-        rows = build(ap, lims, guard, Relinearisation(sp, rest))
+        rows = build(ap, lims, guard, Relinearisation(sp, rest, x_tangent=x_tangent))
         for _ in range(60):
             bad = np.any(rows.active & (rows.c > 0.0), axis=1)
             if not np.any(bad):
@@ -265,6 +282,9 @@ def utilisation(
     out: dict[str, FloatArray] = {}
     T = np.empty_like(f)
     avail = np.empty_like(f)
+    for lim in lims:
+        if isinstance(lim, RailFrictionTorque):
+            f = lim.load_force(f, v)
     for i, d in enumerate(ap.drives):
         T[:, i] = d.motor_torque(f[:, i], v[:, i], acc[:, i])
         avail[:, i] = d.motor.pullout_torque(d.motor_speed(v[:, i]), d.supply_voltage)
@@ -361,13 +381,17 @@ def plan_machine(
     engine: ChainEngine | None = None,
     extra_limits: tuple[Limit, ...] = (),
     max_jerk: ArrayLike | None = None,
+    rail_viscous: float = 0.0,
+    rail_coulomb: float = 0.0,
 ) -> MachinePlan:
     """The fastest rest-to-rest timing of ``path`` on ``machine`` (module docstring).
 
     ``extra_limits``: further :class:`~pm_pin.planning.limits.Limit` objects to honour.
     ``max_jerk``: an actuator jerk limit, one for all or one per actuator, [m/s^3] for
     a prismatic and [rad/s^3] for a revolute one: the optimum is then smoothed
-    (module docstring).
+    (module docstring). ``rail_viscous`` [N s/m], ``rail_coulomb`` [N]: friction of
+    rails along the actuated joints, added to their load
+    (:class:`~pm_pin.planning.limits.RailFrictionTorque`; the paper's ``--rail-*`` flags).
 
     Raises:
         InfeasibleMotion: a pose no timing can run (where on the path and why), a
@@ -383,7 +407,10 @@ def plan_machine(
     d, fu, fx, f0 = path_efforts(eng, pp.position, pp.R, pp.dp, pp.w, pp.dp_s, pp.w_s)
     drives = tuple(a.drive for a in machine.actuators)
     ap = AxisPath(s, d.position, d.rate, d.acceleration, fu, fx, f0, drives)
-    lims = [*machine_limits(machine, limits, gen, safety_factor), *extra_limits]
+    lims = [
+        *machine_limits(machine, limits, gen, safety_factor, rail_viscous, rail_coulomb),
+        *extra_limits,
+    ]
     static = build(ap, lims, g, Relinearisation(np.zeros_like(ap.d1), np.ones(n, dtype=bool)))
     bad = static.active & (static.c > 0.0)
     if np.any(bad):
@@ -405,7 +432,7 @@ def plan_machine(
     best, passes = (_duration(s, x), x), 1
     for margin in PASS_MARGINS:
         while passes < 10:
-            xk, _ = _solve(ap, lims, g, cw * np.sqrt(best[1])[:, None] * (1.0 + margin))
+            xk, _ = _solve(ap, lims, g, cw * np.sqrt(best[1])[:, None] * (1.0 + margin), best[1])
             passes += 1
             dk = math.inf if xk is None else _duration(s, xk)
             if xk is None or dk >= best[0] * (1.0 - 1e-5):

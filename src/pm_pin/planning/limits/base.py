@@ -78,11 +78,14 @@ class Relinearisation:
             parabola must hold (None: the speed caps).
         at_rest: Per grid point, whether the timing may stop there (default the ends).
         outer: The holding torque at every speed (a first guess of the speeds only).
+        x_tangent: Per grid point, the s'^2 [1/s^2] where a bound of a term in
+            sqrt(x) touches it (the previous pass's solution; None: the speed caps).
     """
 
     speed_hi: FloatArray | None = None
     at_rest: BoolArray | None = None
     outer: bool = False
+    x_tangent: FloatArray | None = None
 
     def rest(self, n: int) -> BoolArray:
         """The rest mask for n grid points."""
