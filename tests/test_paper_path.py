@@ -9,6 +9,8 @@ hold their library calls to the machine path (PaperEngine with
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -132,3 +134,61 @@ def test_workspace_slice_uses_the_papers_evaluator(mech) -> None:
     ).evaluate(R)
     assert 0.1 < np.mean(direct.reason == 0) < 0.95  # a boundary crosses the slice
     assert np.mean(mp.cause == Cause.OK) == pytest.approx(np.mean(direct.reason == 0), rel=1e-9)
+
+
+def _cli_plan(tmp_path, capsys, tag: str, *argv: str) -> tuple[dict, list[list[str]], str]:
+    from pm_pin.cli import main
+
+    out, gcode = tmp_path / f"{tag}.csv", tmp_path / f"{tag}.ngc"
+    assert main(["plan", *argv, "--json", "--out", str(out), "--gcode", str(gcode)]) in (0, 1)
+    res = json.loads(capsys.readouterr().out)
+    return res, list(csv.reader(out.open())), gcode.read_text()
+
+
+def _numbers_equal(a, b, where: str = "") -> None:
+    """Every number of a and b equal to 1e-9 relative, every string equal."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), where
+        for k in a:
+            _numbers_equal(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _numbers_equal(x, y, f"{where}[{i}]")
+    elif isinstance(a, str):
+        try:
+            fa, fb = float(a), float(b)
+        except ValueError:
+            assert a == b, where
+        else:
+            assert fb == pytest.approx(fa, rel=1e-9, abs=1e-12), where
+    elif isinstance(a, float | int) and not isinstance(a, bool):
+        assert b == pytest.approx(a, rel=1e-9, abs=1e-12), where
+    else:
+        assert a == b, where
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("--grid", "120"),
+        ("--grid", "100", "--limits", "drive", "--rail-coulomb-n", "5", "--rail-viscous", "20"),
+        ("--grid", "100", "--max-jerk-mm-s3", "4000", "--trajectory", "paper-x", "--simulate"),
+    ],
+)
+def test_pm_pin_plan_on_the_machine_path_gives_todays_outputs(tmp_path, capsys, argv) -> None:
+    """``pm-pin plan`` through the machine planner (the default PLANNER) against the
+    paper's own planner (time_optimal) on the same arguments: the JSON, the CSV and the
+    G-code equal to 1e-9, but for the count of solver passes (docs/machines.md)."""
+    from pm_pin.cli import plan as cli_plan
+
+    assert cli_plan.PLANNER is not time_optimal
+    new = _cli_plan(tmp_path, capsys, "new", *argv)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cli_plan, "PLANNER", time_optimal)
+        old = _cli_plan(tmp_path, capsys, "old", *argv)
+    assert old[0].pop("solver_passes") >= 1 and new[0].pop("solver_passes") >= 1
+    _numbers_equal(old[0], new[0], "json")
+    _numbers_equal(old[1], new[1], "csv")
+    assert len(old[1]) == int(argv[1]) + 1  # header and one row per grid point
+    assert new[2] == old[2]  # the G-code text itself

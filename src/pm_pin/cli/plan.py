@@ -1,5 +1,9 @@
 """``pm-pin plan``: the fastest timing of a path under the drive's limits, and its G-code.
 
+The timing is the machine planner's on the paper's machine
+(:func:`pm_pin.planning.paper_plan.plan_paper`); the CSV, G-code, jerk limit and
+simulation are built from it as before.
+
 Exit status: 0 when the plan is made (and, with ``--gcode``, LinuxCNC's
 exported limits let it run on time; with ``--simulate``, no step is lost);
 1 when no timing can run the path (the message says where and why), when the
@@ -16,6 +20,7 @@ import csv
 import io
 import json
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -34,6 +39,18 @@ from pm_pin.cli._common import (
     output_folder,
     wrote,
 )
+
+
+def _machine_planner(*args: Any, **kw: Any) -> Any:
+    from pm_pin.planning.paper_plan import plan_paper
+
+    return plan_paper(*args, **kw)
+
+
+#: The planner behind ``pm-pin plan``: the machine path on the paper's machine
+#: (:func:`pm_pin.planning.paper_plan.plan_paper`); it takes and returns what
+#: :func:`pm_pin.planning.topp.time_optimal` does.
+PLANNER: Callable[..., Any] = _machine_planner
 
 
 def _waypoints(values: list[str]) -> np.ndarray:
@@ -136,7 +153,6 @@ def _csv(plan: Any) -> str:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from pm_pin._io import OutputSet
     from pm_pin.errors import InfeasiblePath
-    from pm_pin.planning.topp import time_optimal
     from pm_pin.psus.mechanism import Mechanism
 
     for flag in ("out", "gcode", "plot"):
@@ -157,7 +173,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     segment = args.segment_ms * 1e-3
     path = _path(args)
     try:
-        plan = time_optimal(mech, path, drive, limits=args.limits, grid=grid, max_jerk=jerk)
+        plan = PLANNER(mech, path, drive, limits=args.limits, grid=grid, max_jerk=jerk)
     except InfeasiblePath as exc:
         sys.stderr.write(f"pm-pin plan: {exc}\n")
         return 1

@@ -1,0 +1,230 @@
+"""``pm-pin plan`` on the machine path: the paper's plan timed by the planner of any machine.
+
+:func:`plan_paper` takes what :func:`pm_pin.planning.topp.time_optimal` takes and
+returns its :class:`~pm_pin.planning.topp.Plan`, but the timing is that of
+:func:`pm_pin.planning.machine_topp.plan_machine` on the paper's machine: the
+closed form as the machine path's engine
+(:class:`~pm_pin.machine.engines.PaperEngine`), and a
+:class:`~pm_pin.machine.model.Machine` built from the mechanism's own chain and
+the CLI's :class:`~pm_pin.drive.Drive` (:func:`paper_machine`: the same actuators
+as ``machines/psus_paper``, with the drive, joint limits and rail friction given).
+
+The adapter then builds the paper's outputs from that timing (x = s'^2 on the
+grid): the timed path (:func:`~pm_pin.planning.timing.from_grid`), the slider
+coefficients (the machine path's, as a
+:class:`~pm_pin.planning.constraints.PathDynamics`), the utilisation and binding
+limit per grid point (the paper's models, so the CSV's numbers and names are
+today's), the jerk-limited timing (:func:`~pm_pin.planning.jerk.limit_jerk`, on
+the optimum) and with them the G-code and the simulation.
+
+What is the paper's own, and why:
+
+- the pose checks (:func:`~pm_pin.planning.feasibility.check_poses`): its rail
+  margin and its messages, which the CLI prints; the machine planner then checks
+  again, and a refusal of its own is raised as :class:`~pm_pin.errors.InfeasiblePath`;
+- ``passes`` counts the machine planner's solver passes (it has no gain bound to
+  stop early: 4 where the paper's planner makes 1 on paper-xyz, the same timing);
+- ``controllable`` (the plot's bound only) is the controllable set of the machine
+  planner's rows re-picked at the plan's speeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pm_pin import validate
+from pm_pin.drive.drive import Drive
+from pm_pin.drive.limits import JointLimits
+from pm_pin.drive.transmission import AxisDrive
+from pm_pin.errors import InfeasiblePath
+from pm_pin.planning.constraints import (
+    DEFAULT_GUARD,
+    LimitSet,
+    PathDynamics,
+    PlanLimits,
+    plan_limits,
+)
+from pm_pin.planning.feasibility import DEFAULT_MAX_CONDITION, _xyz_deg, check_poses
+from pm_pin.planning.limits.base import FloatArray
+from pm_pin.planning.path import OrientationPath, PathSamples
+from pm_pin.planning.timing import from_grid
+from pm_pin.planning.topp import Plan, _grid_utilisation, _speed_caps
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.model import Machine
+    from pm_pin.machine.moves import PathPoses
+    from pm_pin.planning.machine_topp import MachinePlan
+    from pm_pin.psus.mechanism import Mechanism
+
+
+class OrientationTaskPath:
+    """A paper orientation path as a machine :class:`~pm_pin.machine.moves.TaskPath`:
+    the platform centre fixed at ``center`` [m], the rotation that of ``path``."""
+
+    def __init__(self, path: OrientationPath, center: FloatArray) -> None:
+        self.orientation = path
+        self.name = path.name
+        self.center = np.asarray(center, dtype=float)
+
+    def evaluate(self, s: FloatArray) -> PathPoses:
+        """Poses and their s-derivatives at ``s`` (no translation)."""
+        from pm_pin.machine.moves import PathPoses
+
+        ps = self.orientation.evaluate(np.asarray(s, dtype=float))
+        z = np.zeros((len(ps), 3))
+        P = np.broadcast_to(self.center, (len(ps), 3)).copy()
+        return PathPoses(ps.s, P, ps.R, z, ps.w, z, ps.w_s)
+
+
+def paper_machine(mech: Mechanism, drive: Drive, joints: JointLimits | None = None) -> Machine:
+    """The paper's machine for ``mech`` and ``drive``: its chain, three slider actuators
+    (travel 0 .. rail length [m], offsets as ``machines/psus_paper``), each on an
+    :class:`~pm_pin.drive.transmission.AxisDrive` of ``drive`` (the motor's current
+    being the driver's phase current peak) and ``joints``' speed and acceleration
+    (default: none, i.e. unbounded)."""
+    from pm_pin.machine.file import ActuatorSpec, MachineSpec
+    from pm_pin.machine.model import Machine
+    from pm_pin.psus import description
+
+    motor = dataclasses.replace(drive.motor, rated_current=drive.phase_current_peak)
+    axis = AxisDrive(motor, drive.screw, drive.microsteps, drive.supply_voltage)
+    vmax = np.inf if joints is None else joints.max_velocity
+    amax = np.inf if joints is None else joints.max_acceleration
+    rails = np.asarray(mech.geometry.rail_length, dtype=float)
+    acts = tuple(
+        ActuatorSpec(
+            description.slider_joint(i),
+            "prismatic",
+            float(s0),
+            float(s0),
+            0.0,
+            float(rails[i]),
+            float(vmax),
+            float(amax),
+            axis,
+        )
+        for i, s0 in enumerate(description.travel_at_zero(mech.params))
+    )
+    spec = MachineSpec(
+        path=Path("psus_paper"),
+        name="psus_paper",
+        description="the paper's 3-PSU/S (pm-pin plan)",
+        urdf=Path(description.URDF_NAME),
+        closures=Path(description.YAML_NAME),
+        tool_frame="platform",
+        task=("A", "B", "C"),
+        home_task=(0.0, 0.0, 0.0),
+        payload=0.0,
+        actuators=acts,
+    )
+    return Machine(spec, mech.pinocchio())
+
+
+def plan_paper(
+    mech: Mechanism,
+    path: OrientationPath,
+    drive: Drive | None = None,
+    *,
+    limits: LimitSet = "all",
+    grid: int = 400,
+    joints: JointLimits | None = None,
+    guard: float = DEFAULT_GUARD,
+    max_condition: float = DEFAULT_MAX_CONDITION,
+    max_jerk: float | None = None,
+) -> Plan:
+    """The paper's :class:`~pm_pin.planning.topp.Plan` of ``path``, timed by the machine
+    planner (module docstring); arguments as :func:`~pm_pin.planning.topp.time_optimal`.
+
+    Raises:
+        InfeasiblePath: A pose no timing can run, or a force a motor cannot hold at rest.
+    """
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.machine.protocol import InfeasibleMotion
+    from pm_pin.planning.machine_topp import plan_machine
+
+    lim = plan_limits(drive, limits, joints, guard)
+    d = lim.drive
+    n = validate.integer(grid, "grid", lo=10, hi=100_000)
+    kappa = validate.positive(max_condition, "max_condition")
+    if not isinstance(path, OrientationPath):
+        raise TypeError(f"path must be an OrientationPath, got {type(path).__name__}")
+    s = np.linspace(0.0, 1.0, n)
+    samples = path.evaluate(s)
+    check_poses(mech, samples, lim, kappa)
+    machine = paper_machine(mech, d, lim.joints)
+    eng = PaperEngine(mech)
+    task_path = OrientationTaskPath(path, eng.home_pose()[0])
+    try:
+        mp = plan_machine(
+            machine,
+            task_path,  # type: ignore[arg-type]
+            limits=lim.name,  # type: ignore[arg-type]
+            grid=n,
+            stepgen=d.stepgen,
+            safety_factor=d.safety_factor,
+            guard=lim.guard,
+            max_condition=np.inf,  # the paper's check_poses has run
+            engine=eng,  # type: ignore[arg-type]
+            rail_viscous=d.rail_viscous,
+            rail_coulomb=d.rail_coulomb,
+        )
+    except InfeasibleMotion as exc:
+        k = exc.sample
+        detail = str(exc).split(": ", 1)[-1]
+        raise InfeasiblePath(float(s[k]), _xyz_deg(samples.R[k]), exc.reason, 0, detail) from None
+    return plan_from_machine(mech, path, samples, mp, lim, max_jerk, machine)
+
+
+def plan_from_machine(
+    mech: Mechanism,
+    path: OrientationPath,
+    samples: PathSamples,
+    mp: MachinePlan,
+    lim: PlanLimits,
+    max_jerk: float | None,
+    machine: Machine,
+) -> Plan:
+    """The adapter: the paper's :class:`Plan` from a :class:`MachinePlan` ``mp`` of
+    ``path`` (module docstring)."""
+    from pm_pin.planning.limits import Relinearisation, Torque
+    from pm_pin.planning.machine_topp import build, machine_limits
+    from pm_pin.planning.toppra_adapter import solve_grid
+
+    ap, s, x = mp.axes, mp.s, mp.x
+    pd = PathDynamics(samples, ap.position, ap.d1, ap.d2, ap.force_u, ap.force_x, ap.force_0)
+    optimal = from_grid(path, s, x)
+    u = optimal.s_ddot[:-1]
+    util = _grid_utilisation(pd, lim, u, x)
+    flat = np.stack(list(util.values())).transpose(1, 0, 2).reshape(len(s), -1)
+    which = np.argmax(flat, axis=1)
+    names = list(util)
+    d = lim.drive
+    lims = machine_limits(
+        machine, lim.name, d.stepgen, d.safety_factor, d.rail_viscous, d.rail_coulomb
+    )
+    torque = next(t for t in lims if isinstance(t, Torque))
+    speed = torque.motor_speed_per_rate(ap.d1) * np.sqrt(x)[:, None]
+    _, upper = solve_grid(build(ap, lims, lim.guard, Relinearisation(speed * 1.01 + 1e-9)), s)
+    timing = optimal
+    if max_jerk is not None:
+        from pm_pin.planning.jerk import limit_jerk
+
+        timing = limit_jerk(mech, optimal, lim, max_jerk)
+    return Plan(
+        timing=timing,
+        optimal=optimal,
+        limits=lim,
+        dynamics=pd,
+        x=x,
+        u=u,
+        utilisation=util,
+        binding=tuple(names[k // 3] for k in which),
+        binding_axis=(which % 3 + 1).astype(np.intp),
+        controllable=np.sqrt(np.maximum(np.nan_to_num(upper, nan=0.0), 0.0)),
+        speed_caps=_speed_caps(pd, lim),
+        passes=mp.passes,
+    )
