@@ -85,6 +85,8 @@ def _profile(field: str, value: float) -> ForceProfile:
     else:
         arr[3, 1] = value
     return ForceProfile(**arrs)
+
+
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 MACHINES = Path(__file__).resolve().parents[1] / "machines"
 DELTA = str(MACHINES / "kossel_delta" / "kossel_delta.toml")
@@ -411,9 +413,14 @@ ASSEMBLY: list[Case] = [
         NotAssemblable,
         "no platform",
     ),
-    ("model-fk-off-rail", lambda: _cm().fk([0.3, 0.1, 0.1]), NotAssemblable, "outside its rail"),
-    ("model-fk-nan", lambda: _cm().fk([np.nan, 0.1, 0.1]), InvalidArgument, "NaN"),
-    ("model-fk-length", lambda: _cm().fk([0.1, 0.1]), InvalidArgument, "shape"),
+    (
+        "model-fk-off-rail",
+        lambda: _cm().fk_travels([0.3, 0.1, 0.1]),
+        NotAssemblable,
+        "outside its rail",
+    ),
+    ("model-fk-nan", lambda: _cm().fk_travels([np.nan, 0.1, 0.1]), InvalidArgument, "NaN"),
+    ("model-fk-length", lambda: _cm().fk_travels([0.1, 0.1]), InvalidArgument, "shape"),
     (
         "fk-far-guess",
         lambda: MECH.fk(

@@ -274,7 +274,7 @@ def test_projection_lands_on_the_manifold(cm: PsusModel, rng) -> None:
 def test_solver_failure_reports_the_residual(cm: PsusModel) -> None:
     """Sliders at the rail starts: no rod reaches its platform anchor."""
     with pytest.raises(ConvergenceError) as info:
-        cm.fk(np.zeros(3))
+        cm.fk_travels(np.zeros(3))
     assert info.value.residual > 0.01
     assert "closed-loop FK" in str(info.value)
 
@@ -323,7 +323,7 @@ def test_fk_matches_closed_form(mech, cm: PsusModel, rng) -> None:
         if not _well_conditioned(mech, R_near[None])[0]:
             continue
         guess = cm.ik(R_near)  # Pinocchio's own solution at the neighbouring pose
-        q = cm.fk(s, guess)
+        q = cm.fk_travels(s, guess)
         R_pin = cm.platform_rotation(q)
         R_cf = mech.fk(s, guess=R_near)
         worst = max(worst, float(angle_between(R_pin, R_cf)))
@@ -336,7 +336,7 @@ def test_fk_is_one_of_the_closed_form_assembly_modes(mech, cm: PsusModel) -> Non
     R = _grid(mech)[::25]
     for Rn in R:
         s = mech.ik(Rn)
-        q = cm.fk(s, cm.ik(Rn))
+        q = cm.fk_travels(s, cm.ik(Rn))
         R_pin = cm.platform_rotation(q)
         gaps = [float(angle_between(R_pin, m.R)) for m in mech.fk_all(s)]
         assert min(gaps) < 1e-9
@@ -370,7 +370,7 @@ def test_velocity_map_matches_finite_differences_and_jacobian(mech, cm) -> None:
     for k in range(3):
         ds = np.zeros(3)
         ds[k] = h
-        dq = (cm.fk(s + ds, q) - cm.fk(s - ds, q)) / (2 * h)
+        dq = (cm.fk_travels(s + ds, q) - cm.fk_travels(s - ds, q)) / (2 * h)
         assert np.allclose(V[:, k], dq, atol=1e-6)
     omega_per_ds = cm.platform_angular_jacobian(q) @ V[cm.idx_platform]
     assert np.allclose(omega_per_ds @ mech.jacobian(R), np.eye(3), atol=1e-9)
@@ -423,7 +423,7 @@ def test_fk_refuses_travels_past_the_rail_end(cm: PsusModel) -> None:
     s = cm.travels(cm.q_home)
     s[1] = float(PARAMS.geometry.rail_length[1]) + 1e-6
     with pytest.raises(NotAssemblable) as info:
-        cm.fk(s)
+        cm.fk_travels(s)
     assert (info.value.leg, info.value.reason) == (2, "slider_outside_rail")
 
 
@@ -479,3 +479,21 @@ def test_4x_anchor_constraints_match_the_closures() -> None:
     for i, (fa, _) in enumerate(cm.closure_frames):
         R_ball = pin.updateFramePlacement(m, d, fa).rotation
         assert np.allclose(J4[3 * i : 3 * i + 3], -R_ball.T @ G[3 * i : 3 * i + 3], atol=1e-12)
+
+
+def test_fk_keeps_the_chains_meaning_joint_values(mech, cm: PsusModel) -> None:
+    """cm.fk takes the slider joint values (as every ChainModel's), fk_travels the travels
+    |B_i C_i|: the joint value is the travel less the 106.46 mm of travel_offset."""
+    R = rotation_xyz(0.05, -0.03, 0.02)
+    s = mech.ik(R)
+    assert np.allclose(cm.travel_offset, 0.1064625160842377, atol=1e-12)
+    by_travel = cm.fk_travels(s, cm.q_home)
+    by_joint = cm.fk(s - cm.travel_offset, cm.q_home)
+    assert np.allclose(by_joint, by_travel, atol=1e-12)
+    assert float(angle_between(cm.platform_rotation(by_joint), R)) < 1e-9
+    # the trajectory form takes travels too, and refuses one off its rail
+    assert np.allclose(cm.fk_trajectory(s[None])[0], by_travel, atol=1e-9)
+    bad = s.copy()
+    bad[2] = float(PARAMS.geometry.rail_length[2]) + 1e-6
+    with pytest.raises(NotAssemblable):
+        cm.fk_trajectory(np.stack([s, bad]))

@@ -85,7 +85,7 @@ class SimulatedMachine:
         cm = self.cm
         for k in range(len(q)):
             guess = cm.ik(hints[k], check_limits=False)
-            qk = cm.fk(s[k], guess=guess)
+            qk = cm.fk_travels(s[k], guess=guess)
             out[k] = cm.platform_rotation(qk)
         return out
 

@@ -30,7 +30,8 @@ closures for the sliders and U joints, keeping each leg's working mode;
 closed-loop FK is the generic one (sliders fixed, the rest solved). Each
 call depends on its arguments only; a servo loop warm-starts through
 :meth:`~pm_pin.chain.model.ChainModel.servo` (``servo.ik(R)``,
-``servo.fk(s)``), which owns the warm start and its last q.
+``servo.fk(s - cm.travel_offset)``: the chain's methods take joint values), which owns
+the warm start and its last q. :meth:`PsusModel.fk_travels` is FK from slider travels.
 """
 
 from __future__ import annotations
@@ -291,7 +292,7 @@ class PsusModel(ChainModel):
             self._check_rails(q)
         return q
 
-    def fk(  # type: ignore[override]
+    def fk_travels(
         self,
         s: ArrayLike,
         guess: ArrayLike | None = None,
@@ -302,7 +303,10 @@ class PsusModel(ChainModel):
     ) -> FloatArray:
         """Closed-loop forward kinematics: slider travels s [m] (3,) -> full q.
 
-        See :meth:`pm_pin.chain.model.ChainModel.fk` (``warm`` too).
+        The travels are measured from each rail's start (|B_i C_i|): the chain's own
+        :meth:`~pm_pin.chain.model.ChainModel.fk` (inherited, unchanged) takes the
+        slider joint values, ``s - travel_offset``; this one also refuses a travel
+        off its rail (``warm`` and the rest as the chain's).
         """
         if not (type(s) is np.ndarray and s.shape == (3,) and s.dtype == np.float64):
             s = validate.finite_array(s, "s", (3,), "m")
@@ -315,6 +319,11 @@ class PsusModel(ChainModel):
             q0 = self.q_home if guess is None else self.check_configuration(guess, "guess")
             return self._fk_checked(s - self.travel_offset, q0, tol, max_iter, keep_mode, warm)
         target = validate.finite_array(s, "s", (3,), "m")  # a NaN or an infinity: refused here
+        self._check_on_rails(target)
+        return super().fk(target - self.travel_offset, guess, tol, max_iter, keep_mode, warm)
+
+    def _check_on_rails(self, target: FloatArray) -> None:
+        """Refuse travels (3,) [m] off their rails (NotAssemblable, naming the slider)."""
         los, his = self.rail_limits()
         for leg in range(3):
             lo, hi = float(los[leg]), float(his[leg])
@@ -325,7 +334,6 @@ class PsusModel(ChainModel):
                     f"slider {leg + 1} travel {target[leg] * 1e3:.3f} mm is outside its rail "
                     f"[{lo * 1e3:.3f}, {hi * 1e3:.3f}] mm",
                 )
-        return super().fk(target - self.travel_offset, guess, tol, max_iter, keep_mode, warm)
 
     def leg_branches(self, q: ArrayLike) -> tuple[int, ...]:
         """Working mode of each leg at q: -1 where l_i . u_i > 0 (paper's eq. 6), else +1.
@@ -403,8 +411,12 @@ class PsusModel(ChainModel):
         return out
 
     def fk_trajectory(self, s: ArrayLike, guess: ArrayLike | None = None) -> FloatArray:
-        """Closed-loop FK along travels (N, 3) [m], each from the previous q; (N, nq)."""
-        return self.fk_path(s, guess)  # its steps are self.fk: travels in
+        """Closed-loop FK along travels (N, 3) [m], each from the previous q; (N, nq)
+        (the chain's :meth:`~pm_pin.chain.model.ChainModel.fk_path` of the joint values)."""
+        S = validate.finite_array(s, "s", (3,), "m").reshape(-1, 3)
+        for row in S:
+            self._check_on_rails(row)
+        return self.fk_path(S - self.travel_offset, guess)
 
     # ----------------------------------------------------------- conversions
     def platform_rotation(self, q: ArrayLike) -> FloatArray:
