@@ -55,6 +55,8 @@ MODULES = {
     "study": 58,
     "machine/file": 40,
     "drive/axis_sizing": 17,
+    "planning/limits/rail_friction": 10,
+    "planning/paper_plan": 6,
 }
 
 

@@ -192,3 +192,28 @@ def test_pm_pin_plan_on_the_machine_path_gives_todays_outputs(tmp_path, capsys, 
     _numbers_equal(old[1], new[1], "csv")
     assert len(old[1]) == int(argv[1]) + 1  # header and one row per grid point
     assert new[2] == old[2]  # the G-code text itself
+
+
+@pytest.mark.parametrize(
+    "drive",
+    [
+        Drive(rail_coulomb=5.0),
+        Drive(current_setting="rms"),
+        Drive(safety_factor=2.0),
+    ],
+    ids=["coulomb-5N", "rms-current", "safety-2"],
+)
+def test_plan_paper_takes_every_drive_setting_to_the_machine_planner(mech, drive) -> None:
+    """Each setting changes the paper's plan (against the default drive), and plan_paper
+    gives the same duration as time_optimal with it."""
+    from pm_pin.planning.paper_plan import plan_paper
+
+    path = path_from_spec("paper-xyz", 10.0, "smooth")
+    old = time_optimal(mech, path, drive, limits="drive", grid=200)
+    base = time_optimal(mech, path, Drive(), limits="drive", grid=200)
+    assert abs(old.duration / base.duration - 1.0) > 1e-5
+    new = plan_paper(mech, path, drive, limits="drive", grid=200)
+    if drive.current_setting == "rms":  # documented difference (docs/machines.md): 1.2e-3
+        assert 1e-4 < new.duration / old.duration - 1.0 < 3e-3
+        return
+    assert new.duration == pytest.approx(old.duration, rel=1e-9)
