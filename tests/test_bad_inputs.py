@@ -39,6 +39,7 @@ from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
 from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.drive.sizing import size_profile
+from pm_pin.drive.transmission import AxisDrive
 from pm_pin.machine.model import Machine
 from pm_pin.planning.limits import RailFrictionTorque
 from pm_pin.psus.dynamics import RailFriction
@@ -54,6 +55,16 @@ DRIVES = tuple(
         Path(__file__).resolve().parents[1] / "machines/psus_paper/psus_paper.toml"
     ).actuators
 )
+
+
+def _plan_min_gain(min_gain: float) -> object:
+    from pm_pin.machine.moves import paper_rotation
+    from pm_pin.planning.machine_topp import plan_machine
+
+    m = Machine.load(Path(__file__).resolve().parents[1] / "machines/psus_paper/psus_paper.toml")
+    return plan_machine(m, paper_rotation(np.zeros(3), EYE, "x", 10.0), min_gain=min_gain)
+
+
 #: The numpy reference kinematics (the no-compiler path), for the rows that hold it too.
 MECH_PY = pm_pin.Mechanism(backend="python")
 EYE = np.eye(3)
@@ -270,6 +281,13 @@ NUMBERS: list[Case] = [
         "rail Coulomb friction",
     ),
     ("drive-voltage-nan", lambda: Drive(supply_voltage=np.nan), ValueError, "supply voltage"),
+    (
+        "axis-drive-peak-current-zero",
+        lambda: AxisDrive(DRIVES[0].motor, DRIVES[0].transmission, peak_current=0.0),
+        ValueError,
+        "peak current",
+    ),
+    ("plan-min-gain-negative", lambda: _plan_min_gain(-1e-4), InvalidArgument, "min_gain"),
     (
         "map-coarse",
         lambda: workspace_map(MECH, resolution=math.radians(90)),

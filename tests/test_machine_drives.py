@@ -79,6 +79,41 @@ def test_pullout_effort_takes_the_efficiency() -> None:
     assert float(drive.pullout_effort(0.1)) == pytest.approx(T * 2.0 * math.pi * 0.9 / 0.040)
 
 
+def test_a_driver_set_to_the_rated_current_as_rms_gives_the_holding_torque() -> None:
+    """Hand calculation, 17HS19-2004S1 (T_H 0.59 N m at I 2 A, R 1.4 ohm, L 3 mH), 24 V.
+
+    k_1 = T_H / (sqrt 2 I) = 0.2086 N m/A is the motor's. Set as RMS the driver's peak
+    is sqrt 2 x 2 A: at rest the voltage bound is 24 / 1.4 = 17 A, so T = k_1 sqrt 2 I
+    = T_H (set as peak: T_H / sqrt 2). At 300 rad/s the voltage bound alone binds
+    (E = k_1 w = 62.6 V, Z = |1.4 + j 50 w L| = 45.0 ohm; the voltage disk's best
+    current x = -E R / Z^2 + V / Z = 0.49 A, with y = E X / Z^2 = 1.39 A inside
+    both current circles), so the setting changes nothing there."""
+    belt = Belt("b", 0.040, efficiency=1.0)
+    rms = AxisDrive(MOTOR, belt, peak_current=math.sqrt(2.0) * 2.0)
+    peak = AxisDrive(MOTOR, belt)
+    assert peak.phase_current_peak == 2.0 and rms.phase_current_peak == math.sqrt(2.0) * 2.0
+    assert float(rms.pullout_torque(0.0)) == pytest.approx(0.59, rel=1e-12)
+    assert float(peak.pullout_torque(0.0)) == pytest.approx(0.59 / math.sqrt(2.0), rel=1e-12)
+    k1, w, R, L = 0.59 / (math.sqrt(2.0) * 2.0), 300.0, 1.4, 0.0030
+    E, X = k1 * w, 50 * w * L
+    Z2 = R**2 + X**2
+    x = -E * R / Z2 + 24.0 / math.sqrt(Z2)
+    assert (x**2 + (E * X / Z2) ** 2) < 4.0  # inside the 2 A circle: voltage-bound
+    for d in (rms, peak):
+        assert float(d.pullout_torque(w)) == pytest.approx(k1 * x, rel=1e-12)
+    # the effort and the stepper law take the same current
+    assert float(rms.pullout_effort(0.0)) == pytest.approx(0.59 * 2.0 * math.pi / 0.040)
+    q_cmd = np.array([0.040 / 200.0])  # one full step ahead: pi/2 electrical
+    f, lost = rms.commanded_effort(q_cmd, np.zeros(1), np.zeros(1))
+    assert float(f[0]) == pytest.approx(0.59 * 2.0 * math.pi / 0.040) and not lost[0]
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, math.nan])
+def test_axis_drive_refuses_a_peak_current_that_is_not_positive(bad: float) -> None:
+    with pytest.raises(ValueError, match="peak current"):
+        AxisDrive(MOTOR, Belt("b", 0.040), peak_current=bad)
+
+
 @pytest.mark.parametrize(
     ("make", "words"),
     [

@@ -178,8 +178,8 @@ def _numbers_equal(a, b, where: str = "") -> None:
 )
 def test_pm_pin_plan_on_the_machine_path_gives_todays_outputs(tmp_path, capsys, argv) -> None:
     """``pm-pin plan`` through the machine planner (the default PLANNER) against the
-    paper's own planner (time_optimal) on the same arguments: the JSON, the CSV and the
-    G-code equal to 1e-9, but for the count of solver passes (docs/machines.md)."""
+    paper's own planner (time_optimal) on the same arguments: the JSON (solver passes
+    included), the CSV and the G-code equal to 1e-9."""
     from pm_pin.cli import plan as cli_plan
 
     assert cli_plan.PLANNER is not time_optimal
@@ -187,7 +187,7 @@ def test_pm_pin_plan_on_the_machine_path_gives_todays_outputs(tmp_path, capsys, 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(cli_plan, "PLANNER", time_optimal)
         old = _cli_plan(tmp_path, capsys, "old", *argv)
-    assert old[0].pop("solver_passes") >= 1 and new[0].pop("solver_passes") >= 1
+    assert old[0]["solver_passes"] >= 1  # compared with the rest: the same stopping rule
     _numbers_equal(old[0], new[0], "json")
     _numbers_equal(old[1], new[1], "csv")
     assert len(old[1]) == int(argv[1]) + 1  # header and one row per grid point
@@ -195,25 +195,29 @@ def test_pm_pin_plan_on_the_machine_path_gives_todays_outputs(tmp_path, capsys, 
 
 
 @pytest.mark.parametrize(
-    "drive",
+    ("drive", "name"),
     [
-        Drive(rail_coulomb=5.0),
-        Drive(current_setting="rms"),
-        Drive(safety_factor=2.0),
+        (Drive(rail_coulomb=5.0), "xyz"),
+        (Drive(current_setting="rms"), "xyz"),
+        (Drive(current_setting="rms"), "x"),
+        (Drive(safety_factor=2.0), "xyz"),
+        (Drive(), "x"),
     ],
-    ids=["coulomb-5N", "rms-current", "safety-2"],
+    ids=["coulomb-5N", "rms-current", "rms-current-x", "safety-2", "default-x"],
 )
-def test_plan_paper_takes_every_drive_setting_to_the_machine_planner(mech, drive) -> None:
+def test_plan_paper_takes_every_drive_setting_to_the_machine_planner(mech, drive, name) -> None:
     """Each setting changes the paper's plan (against the default drive), and plan_paper
-    gives the same duration as time_optimal with it."""
+    gives the same duration as time_optimal with it. On paper-x at 200 points the
+    machine planner's later passes would gain 3e-5; the paper's stopping rule
+    (min_gain) stops both after the same passes."""
     from pm_pin.planning.paper_plan import plan_paper
 
-    path = path_from_spec("paper-xyz", 10.0, "smooth")
+    path = path_from_spec(f"paper-{name}", 10.0, "smooth")
     old = time_optimal(mech, path, drive, limits="drive", grid=200)
-    base = time_optimal(mech, path, Drive(), limits="drive", grid=200)
-    assert abs(old.duration / base.duration - 1.0) > 1e-5
+    if drive != Drive():
+        base = time_optimal(mech, path, Drive(), limits="drive", grid=200)
+        assert abs(old.duration / base.duration - 1.0) > 1e-5
     new = plan_paper(mech, path, drive, limits="drive", grid=200)
-    if drive.current_setting == "rms":  # documented difference (docs/machines.md): 1.2e-3
-        assert 1e-4 < new.duration / old.duration - 1.0 < 3e-3
-        return
     assert new.duration == pytest.approx(old.duration, rel=1e-9)
+    assert new.passes == old.passes
+    np.testing.assert_allclose(new.x, old.x, rtol=1e-9, atol=1e-12 * float(np.max(old.x)))

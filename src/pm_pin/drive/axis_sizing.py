@@ -323,7 +323,7 @@ def size_axes(
     for i, d in enumerate(drives):
         speed[:, i] = d.motor_speed(v[:, i])
         torque[:, i] = d.motor_torque(f[:, i], v[:, i], acc[:, i])
-        avail[:, i] = d.motor.pullout_torque(speed[:, i], d.supply_voltage)
+        avail[:, i] = d.pullout_torque(speed[:, i])
     axes, timings = axis_records(
         tt,
         pos,
@@ -362,7 +362,7 @@ def plot_axes(report: AxesReport, path: str | os.PathLike[str]) -> None:
         w = np.abs(report.motor_speed[:, i])
         top = max(float(np.max(w)) * 1.5, 2 * math.pi)
         ws = np.linspace(0.0, top, 300)
-        T = d.motor.pullout_torque(ws, d.supply_voltage)
+        T = d.pullout_torque(ws)
         rpm = 60 / (2 * math.pi)
         ax.plot(ws * rpm, T, "k-", lw=1.5, label=f"{d.motor.name} pull-out")
         ax.plot(ws * rpm, T / report.safety_factor, "k--", lw=1, label="/ safety factor")

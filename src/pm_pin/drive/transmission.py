@@ -164,12 +164,19 @@ class AxisDrive:
         transmission: Lead screw, belt or gearbox.
         microsteps: Driver microstepping (1 = full steps).
         supply_voltage: Driver supply voltage [V].
+        peak_current: The driver's peak phase current I_max [A] (default ``None``: the
+            motor's rated current, a driver set to it as peak). The motor's torque
+            constant stays the datasheet's whatever the setting: a driver set to the
+            rated current as RMS gives ``sqrt(2) * rated_current`` here
+            (:attr:`pm_pin.drive.Drive.phase_current_peak`), not a motor of another
+            rated current.
     """
 
     motor: StepperMotor
     transmission: Transmission
     microsteps: int = 8
     supply_voltage: float = 24.0
+    peak_current: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.microsteps, bool) or not isinstance(self.microsteps, int):
@@ -177,6 +184,18 @@ class AxisDrive:
         if self.microsteps < 1:
             raise ValueError(f"microsteps must be >= 1, got {self.microsteps}")
         _positive("drive", "supply voltage", self.supply_voltage, "V")
+        if self.peak_current is not None:
+            _positive("drive", "peak current", self.peak_current, "A")
+
+    @property
+    def phase_current_peak(self) -> float:
+        """The driver's peak phase current [A]: :attr:`peak_current`, or the motor's rated
+        current when that is ``None``."""
+        return self.motor.rated_current if self.peak_current is None else self.peak_current
+
+    def pullout_torque(self, motor_speed: ArrayLike) -> FloatArray:
+        """Pull-out torque [N m] at motor speed [rad/s] with this supply and peak current."""
+        return self.motor.pullout_torque(motor_speed, self.supply_voltage, self.phase_current_peak)
 
     @property
     def joint_kind(self) -> str:
@@ -234,13 +253,12 @@ class AxisDrive:
         elec = motor.rotor_teeth * tr.motor_angle(q_cmd - q)  # electrical lag [rad]
         lost = np.abs(elec) > math.pi / 2
         elec = np.clip(elec, -math.pi / 2, math.pi / 2)
-        t_max = motor.pullout_torque(tr.motor_angle(qd), self.supply_voltage)
+        t_max = self.pullout_torque(tr.motor_angle(qd))
         return 2.0 * math.pi * t_max * np.sin(elec) * tr.efficiency / tr.lead, lost
 
     def pullout_effort(self, joint_rate: ArrayLike) -> FloatArray:
         """Largest joint effort [N] or [N m] the motor gives at a constant joint rate
-        [m/s] or [rad/s]: pull-out torque x 2 pi eta / lead (driver peak current
-        = rated current)."""
-        T = self.motor.pullout_torque(self.motor_speed(joint_rate), self.supply_voltage)
+        [m/s] or [rad/s]: pull-out torque (at :attr:`phase_current_peak`) x 2 pi eta / lead."""
+        T = self.pullout_torque(self.motor_speed(joint_rate))
         tr = self.transmission
         return np.asarray(2.0 * math.pi * tr.efficiency * T / tr.lead)

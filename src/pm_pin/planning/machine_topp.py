@@ -111,6 +111,8 @@ def build(path: AxisPath, limits: list[Limit], guard: float, state: Relinearisat
     names = list(caps)
     flat = np.stack([caps[k] for k in names]).transpose(1, 0, 2).reshape(n, -1)
     which = np.argmin(flat, axis=1)
+    torque = next((lim for lim in limits if isinstance(lim, Torque)), None)
+    band = np.zeros((n, na), dtype=np.intp) if torque is None else torque.band_index(ctx)
     return Rows(
         a=np.stack([b.a for b in blocks], axis=1),
         b=np.stack([b.b for b in blocks], axis=1),
@@ -121,7 +123,7 @@ def build(path: AxisPath, limits: list[Limit], guard: float, state: Relinearisat
         x_cap=np.minimum(flat[np.arange(n), which], 1e12),
         cap_kind=tuple(names[k // na] for k in which),
         cap_axis=(which % na + 1).astype(np.intp),
-        band=np.zeros((n, na), dtype=np.intp),
+        band=band,
     )
 
 
@@ -274,6 +276,43 @@ def _solve(
         rest |= stops
 
 
+def may_gain(
+    ap: AxisPath,
+    torque: Torque,
+    rows: Rows,
+    x: FloatArray,
+    worth: float,
+    within: float = 0.02,
+) -> bool:
+    """Whether re-picking the torque bands could shorten the timing ``x`` (of ``rows``)
+    by ``worth`` of its duration or more: the paper planner's stopping rule
+    (:func:`pm_pin.planning.topp.time_optimal`). Only where a torque row binds (within
+    ``within`` of its limit, on either side of a grid point) can its parabola limit
+    the plan, and by at most its gap to the pull-out curve at that speed; half that
+    relative gap times the time spent around the point bounds the gain there (a
+    ramp's time goes as 1 / sqrt(acceleration))."""
+    s = ap.s
+    u = np.diff(x) / (2.0 * np.diff(s))
+    is_torque = np.array([k == torque.name for k in rows.kind])
+    hit = np.zeros(rows.a.shape, dtype=bool)
+    for uu in (np.concatenate([u, u[-1:]]), np.concatenate([u[:1], u])):
+        hit |= (rows.values(uu, x) > -within) & rows.active & is_torque[None, :]
+    if not np.any(hit):
+        return False
+    speed = torque.motor_speed_per_rate(ap.d1) * np.sqrt(x)[:, None]
+    gap = np.zeros_like(speed)
+    for i, bands in enumerate(torque.bands):
+        curve = np.interp(speed[:, i], bands.speed, bands.pullout)
+        line = bands.torque(rows.band[:, i], speed[:, i])
+        gap[:, i] = np.clip((curve - line) / np.maximum(curve, 1e-300), 0.0, 1.0)
+        gap[:, i] = np.where(np.any(hit[:, rows.axis == i + 1], axis=1), gap[:, i], 0.0)
+    sd = np.sqrt(x)
+    with np.errstate(divide="ignore"):
+        dt = np.where(sd[:-1] + sd[1:] > 0, 2.0 * np.diff(s) / (sd[:-1] + sd[1:]), 0.0)
+    near = np.concatenate([dt[:1], (dt[1:] + dt[:-1]) / 2, dt[-1:]])
+    return 0.5 * float(np.sum(near * np.max(gap, axis=1))) >= worth * float(np.sum(dt))
+
+
 def utilisation(
     ap: AxisPath, lims: list[Limit], u: FloatArray, x: FloatArray, safety: float, gen: StepGenerator
 ) -> dict[str, FloatArray]:
@@ -287,7 +326,7 @@ def utilisation(
             f = lim.load_force(f, v)
     for i, d in enumerate(ap.drives):
         T[:, i] = d.motor_torque(f[:, i], v[:, i], acc[:, i])
-        avail[:, i] = d.motor.pullout_torque(d.motor_speed(v[:, i]), d.supply_voltage)
+        avail[:, i] = d.pullout_torque(d.motor_speed(v[:, i]))
     out["torque"] = safety * np.abs(T) / avail
     scale = np.array([d.scale for d in ap.drives])
     out["step rate"] = np.abs(v) * scale / gen.max_step_rate
@@ -383,6 +422,7 @@ def plan_machine(
     max_jerk: ArrayLike | None = None,
     rail_viscous: float = 0.0,
     rail_coulomb: float = 0.0,
+    min_gain: float | None = None,
 ) -> MachinePlan:
     """The fastest rest-to-rest timing of ``path`` on ``machine`` (module docstring).
 
@@ -392,6 +432,9 @@ def plan_machine(
     (module docstring). ``rail_viscous`` [N s/m], ``rail_coulomb`` [N]: friction of
     rails along the actuated joints, added to their load
     (:class:`~pm_pin.planning.limits.RailFrictionTorque`; the paper's ``--rail-*`` flags).
+    ``min_gain``: if given, a later pass is made only while :func:`may_gain` bounds its
+    gain at that fraction of the duration or more (the paper's planner: 1e-4); default
+    every pass, up to 10.
 
     Raises:
         InfeasibleMotion: a pose no timing can run (where on the path and why), a
@@ -401,6 +444,8 @@ def plan_machine(
     jmax = None if max_jerk is None else _jerk_limits(max_jerk, machine.n_actuated)
     g = validate.number(guard, "guard", lo=0.0, hi=0.1, hi_open=True)
     gen = StepGenerator() if stepgen is None else stepgen
+    if min_gain is not None:
+        min_gain = validate.number(min_gain, "min_gain", lo=0.0)
     eng = ChainEngine(machine) if engine is None else engine
     s = np.linspace(0.0, 1.0, n)
     pp = _check_poses(eng, path, s, max_condition)
@@ -424,20 +469,22 @@ def plan_machine(
     cw = torque.motor_speed_per_rate(ap.d1)
     guess, _ = solve_grid(build(ap, lims, g, Relinearisation(outer=True)), s)
     speed0 = None if guess is None else cw * np.sqrt(guess)[:, None]
-    x, _ = _solve(ap, lims, g, speed0)
+    x, rows = _solve(ap, lims, g, speed0)
     if x is None and speed0 is not None:
-        x, _ = _solve(ap, lims, g, None)
+        x, rows = _solve(ap, lims, g, None)
     if x is None:
         raise InfeasibleMotion(0, "no_feasible_speed", "the limits leave no speed along the path")
-    best, passes = (_duration(s, x), x), 1
+    best, passes = (_duration(s, x), x, rows), 1
     for margin in PASS_MARGINS:
         while passes < 10:
-            xk, _ = _solve(ap, lims, g, cw * np.sqrt(best[1])[:, None] * (1.0 + margin), best[1])
+            if min_gain is not None and not may_gain(ap, torque, best[2], best[1], min_gain):
+                break
+            xk, rows = _solve(ap, lims, g, cw * np.sqrt(best[1])[:, None] * (1.0 + margin), best[1])
             passes += 1
             dk = math.inf if xk is None else _duration(s, xk)
             if xk is None or dk >= best[0] * (1.0 - 1e-5):
                 break
-            best = (dk, xk)
+            best = (dk, xk, rows)
     x = best[1]
     u = np.diff(x) / (2.0 * np.diff(s))
     util_b = utilisation(ap, lims, np.concatenate([u[:1], u]), x, safety_factor, gen)

@@ -30,7 +30,6 @@ What is the paper's own, and why:
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -61,6 +60,12 @@ if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.psus.mechanism import Mechanism
 
 
+#: The paper planner's stopping rule: a later pass only while it could gain 1e-4 of the
+#: duration (:func:`pm_pin.planning.topp.time_optimal`); without it the machine planner
+#: makes every pass and finds plans up to that much faster (3e-5 on paper-x, 200 points).
+PAPER_MIN_GAIN = 1e-4
+
+
 class OrientationTaskPath:
     """A paper orientation path as a machine :class:`~pm_pin.machine.moves.TaskPath`:
     the platform centre fixed at ``center`` [m], the rotation that of ``path``."""
@@ -83,15 +88,20 @@ class OrientationTaskPath:
 def paper_machine(mech: Mechanism, drive: Drive, joints: JointLimits | None = None) -> Machine:
     """The paper's machine for ``mech`` and ``drive``: its chain, three slider actuators
     (travel 0 .. rail length [m], offsets as ``machines/psus_paper``), each on an
-    :class:`~pm_pin.drive.transmission.AxisDrive` of ``drive`` (the motor's current
-    being the driver's phase current peak) and ``joints``' speed and acceleration
+    :class:`~pm_pin.drive.transmission.AxisDrive` of ``drive`` (its peak current the
+    driver's, :attr:`~pm_pin.drive.Drive.phase_current_peak`) and ``joints``' speed and acceleration
     (default: none, i.e. unbounded)."""
     from pm_pin.machine.file import ActuatorSpec, MachineSpec
     from pm_pin.machine.model import Machine
     from pm_pin.psus import description
 
-    motor = dataclasses.replace(drive.motor, rated_current=drive.phase_current_peak)
-    axis = AxisDrive(motor, drive.screw, drive.microsteps, drive.supply_voltage)
+    axis = AxisDrive(
+        drive.motor,
+        drive.screw,
+        drive.microsteps,
+        drive.supply_voltage,
+        peak_current=drive.phase_current_peak,
+    )
     vmax = np.inf if joints is None else joints.max_velocity
     amax = np.inf if joints is None else joints.max_acceleration
     rails = np.asarray(mech.geometry.rail_length, dtype=float)
@@ -171,6 +181,7 @@ def plan_paper(
             engine=eng,  # type: ignore[arg-type]
             rail_viscous=d.rail_viscous,
             rail_coulomb=d.rail_coulomb,
+            min_gain=PAPER_MIN_GAIN,
         )
     except InfeasibleMotion as exc:
         k = exc.sample

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from pm_pin.drive.screw import LeadScrew
 from pm_pin.drive.transmission import AxisDrive
@@ -62,7 +63,7 @@ class Torque(Limit):
             _cached_bands(
                 d.motor,
                 d.supply_voltage,
-                d.motor.rated_current,
+                d.phase_current_peak,
                 top_motor_speed(d, max_step_rate),
                 801,
             )
@@ -74,22 +75,30 @@ class Torque(Limit):
         lead = np.array([d.transmission.lead for d in self.drives])
         return 2.0 * math.pi * np.abs(d1) / lead
 
+    def band_index(self, ctx: LimitContext) -> NDArray[np.intp]:
+        """Per grid point and axis (N, na), the speed band whose parabola the rows take:
+        the smallest holding the pass's speed (capped by the x caps), band 0 (the
+        holding torque) in the outer solve."""
+        p, st = ctx.path, ctx.state
+        cw = self.motor_speed_per_rate(p.d1)
+        w_cap = cw * np.sqrt(np.minimum(ctx.x_speed, 1e12))
+        w_hi = w_cap if st.speed_hi is None else np.minimum(st.speed_hi, w_cap)
+        band = np.stack([b.band(w_hi[:, i]) for i, b in enumerate(self.bands)], axis=1)
+        return np.zeros_like(band) if st.outer else band
+
     def rows(self, ctx: LimitContext) -> tuple[list[RowBlock], FloatArray | None]:
         p, st = ctx.path, ctx.state
         n, na = p.d1.shape
         keep, sf = ctx.keep, self.safety_factor
         cw = self.motor_speed_per_rate(p.d1)
-        w_cap = cw * np.sqrt(np.minimum(ctx.x_speed, 1e12))
-        w_hi = w_cap if st.speed_hi is None else np.minimum(st.speed_hi, w_cap)
         rest = st.rest(n)
         dirs = _directions(p.d1, rest)
         out: list[RowBlock] = []
         cap = np.full((n, na), np.inf)
+        bands_of = self.band_index(ctx)
         for i, (d, bands) in enumerate(zip(self.drives, self.bands, strict=True)):
-            band = bands.band(w_hi[:, i])
-            if st.outer:
-                band = np.zeros_like(band)
-            else:
+            band = bands_of[:, i]
+            if not st.outer:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     cap[:, i] = np.where(
                         cw[:, i] > 0,
