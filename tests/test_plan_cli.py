@@ -90,6 +90,34 @@ def test_sizing_a_plans_csv_gives_the_plans_margin(grid: str, tmp_path: Path, ca
     assert margin == pytest.approx(1.0 / util, rel=0.01)
 
 
+def test_paper_y_plans_with_a_still_slider(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """paper-y leaves slider 3 still (its d1 is round-off, 1e-18): the plan is made, and
+    its CSV sizes to the plan's own torque margin."""
+    out = tmp_path / "y.csv"
+    code, text, err = run(
+        capsys,
+        "plan",
+        "--trajectory",
+        "paper-y",
+        "--limits",
+        "drive",
+        "--grid",
+        "100",
+        "--out",
+        str(out),
+        "--json",
+    )
+    assert code == 0, err
+    plan = json.loads(text)
+    rows = list(csv.DictReader(out.open()))
+    s3 = [float(r["s3_mm"]) for r in rows]
+    assert max(s3) - min(s3) < 1e-9 and max(abs(float(r["v3_mm_s"])) for r in rows) < 1e-9
+    code, text, err = run(capsys, "size", "--trajectory", str(out), "--json")
+    assert code == 0, text + err
+    margin = min(a["torque_margin"] for a in json.loads(text)["axes"])
+    assert margin == pytest.approx(1.0 / plan["peak_utilisation"]["torque"], rel=0.01)
+
+
 def test_s_ddot_is_the_segments_own(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     """Each row's s'' is that of the segment starting there: s'(k+1)^2 - s'(k)^2 = 2 s'' ds."""
     out = tmp_path / "plan.csv"

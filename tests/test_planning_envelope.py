@@ -46,7 +46,7 @@ def test_the_band_of_a_speed_holds_it() -> None:
     drive = Drive()
     bands = torque_bands(drive)
     assert bands.speed_max == TOP
-    speeds = np.array([0.0, 1e-3, 10.0, 33.3, TOP * 0.999, TOP])
+    speeds = np.array([0.0, 1e-15, 1e-3, 10.0, 33.3, TOP * 0.999, TOP])  # 1e-15: paper-y
     idx = bands.band(speeds)
     assert np.all(bands.speed[idx] >= speeds)
     assert np.all(idx == 0) or np.all(bands.speed[np.maximum(idx - 1, 0)][1:] < speeds[1:])

@@ -58,10 +58,15 @@ class TorqueBands:
         return len(self.speed)
 
     def band(self, speed: ArrayLike) -> NDArray[np.intp]:
-        """Index of the smallest band holding each speed [rad/s] (clipped to the last)."""
+        """Index of the smallest band holding each speed [rad/s] (clipped to the last).
+
+        A speed within 1e-9 of a band's top takes that band (rounding); band 0 (top
+        speed 0) holds only a speed of 0: a slider that barely moves (d1 of round-off
+        size, as the third slider on paper-y) takes band 1, whose top speed caps it."""
         w = np.abs(np.asarray(speed, dtype=float))
         step = self.speed_max / (len(self.speed) - 1)
         idx = np.ceil(w / step - 1e-9).astype(np.intp)
+        idx = np.where(w > 0.0, np.maximum(idx, 1), idx)
         return np.clip(idx, 0, len(self.speed) - 1)
 
     def torque(self, band: ArrayLike, speed: ArrayLike) -> FloatArray:
