@@ -56,7 +56,7 @@ MODULES = {
     "machine/file": 40,
     "drive/axis_sizing": 17,
     "planning/limits/rail_friction": 10,
-    "planning/paper_plan": 6,
+    "planning/paper_plan": 12,
 }
 
 
