@@ -83,7 +83,14 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction[Parser]) -> None:
     """Add this module's commands to the ``pm-pin`` parser."""
     p = sub.add_parser(
-        "workspace", help="orientation workspace: tilt cone, torsion range, conditioning"
+        "workspace",
+        help="orientation workspace: tilt cone, torsion range, conditioning",
+        description="The paper's orientation workspace: tilt cone and torsion range (bisected "
+        "rays), and over a grid in azimuth, tilt and torsion the SO(3)-weighted reachable "
+        "fraction, GCI and condition numbers. These are paper-only analyses; the task-grid "
+        "slices of any machine (A-B slices for this one) are `pm-pin machine workspace "
+        "machines/psus_paper/psus_paper.toml`, which classifies poses with the same "
+        "evaluator.",
     )
     p.add_argument(
         "--resolution-deg",
