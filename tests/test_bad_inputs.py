@@ -39,6 +39,9 @@ from pm_pin.chain.spec import parse_closure_yaml
 from pm_pin.cli import main
 from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.drive.sizing import size_profile
+from pm_pin.drive.transmission import AxisDrive
+from pm_pin.machine.model import Machine
+from pm_pin.planning.limits import RailFrictionTorque
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.model import PsusModel
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
@@ -46,6 +49,22 @@ from pm_pin.rotations import exp_so3
 from pm_pin.trajectory import from_rotations, paper_motion, ramp
 
 MECH = pm_pin.Mechanism()
+DRIVES = tuple(
+    a.drive
+    for a in Machine.load(
+        Path(__file__).resolve().parents[1] / "machines/psus_paper/psus_paper.toml"
+    ).actuators
+)
+
+
+def _plan_min_gain(min_gain: float) -> object:
+    from pm_pin.machine.moves import paper_rotation
+    from pm_pin.planning.machine_topp import plan_machine
+
+    m = Machine.load(Path(__file__).resolve().parents[1] / "machines/psus_paper/psus_paper.toml")
+    return plan_machine(m, paper_rotation(np.zeros(3), EYE, "x", 10.0), min_gain=min_gain)
+
+
 #: The numpy reference kinematics (the no-compiler path), for the rows that hold it too.
 MECH_PY = pm_pin.Mechanism(backend="python")
 EYE = np.eye(3)
@@ -77,6 +96,8 @@ def _profile(field: str, value: float) -> ForceProfile:
     else:
         arr[3, 1] = value
     return ForceProfile(**arrs)
+
+
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 MACHINES = Path(__file__).resolve().parents[1] / "machines"
 DELTA = str(MACHINES / "kossel_delta" / "kossel_delta.toml")
@@ -253,7 +274,20 @@ NUMBERS: list[Case] = [
         "on_singular",
     ),  # type: ignore[call-overload]
     ("friction-negative", lambda: RailFriction(viscous=-1.0), InvalidArgument, "viscous"),
+    (
+        "rail-friction-limit-negative",
+        lambda: RailFrictionTorque(DRIVES, 2.0, 1e4, coulomb=-1.0),
+        InvalidArgument,
+        "rail Coulomb friction",
+    ),
     ("drive-voltage-nan", lambda: Drive(supply_voltage=np.nan), ValueError, "supply voltage"),
+    (
+        "axis-drive-peak-current-zero",
+        lambda: AxisDrive(DRIVES[0].motor, DRIVES[0].transmission, peak_current=0.0),
+        ValueError,
+        "peak current",
+    ),
+    ("plan-min-gain-negative", lambda: _plan_min_gain(-1e-4), InvalidArgument, "min_gain"),
     (
         "map-coarse",
         lambda: workspace_map(MECH, resolution=math.radians(90)),
@@ -397,9 +431,14 @@ ASSEMBLY: list[Case] = [
         NotAssemblable,
         "no platform",
     ),
-    ("model-fk-off-rail", lambda: _cm().fk([0.3, 0.1, 0.1]), NotAssemblable, "outside its rail"),
-    ("model-fk-nan", lambda: _cm().fk([np.nan, 0.1, 0.1]), InvalidArgument, "NaN"),
-    ("model-fk-length", lambda: _cm().fk([0.1, 0.1]), InvalidArgument, "shape"),
+    (
+        "model-fk-off-rail",
+        lambda: _cm().fk_travels([0.3, 0.1, 0.1]),
+        NotAssemblable,
+        "outside its rail",
+    ),
+    ("model-fk-nan", lambda: _cm().fk_travels([np.nan, 0.1, 0.1]), InvalidArgument, "NaN"),
+    ("model-fk-length", lambda: _cm().fk_travels([0.1, 0.1]), InvalidArgument, "shape"),
     (
         "fk-far-guess",
         lambda: MECH.fk(

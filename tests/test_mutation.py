@@ -67,6 +67,9 @@ MODULES = {
     "core/solve": 18,
     "core/linalg": 10,
     "core/chain": 22,
+    "drive/axis_sizing": 17,
+    "planning/limits/rail_friction": 10,
+    "planning/paper_plan": 12,
 }
 
 
