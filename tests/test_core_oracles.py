@@ -17,7 +17,9 @@ taken from another library:
   tolerance boundary, the iteration count, the step cap);
 - LU and pivoted Cholesky (called in the library by ctypes): numpy.linalg on random
   well- and ill-conditioned matrices, a pivot that must be taken, the relative pivot
-  threshold at its boundary, singular matrices refused, numerical rank.
+  threshold at its boundary, singular matrices refused, numerical rank;
+- the tracked FK's refusal: where the rocker's reach ends (law of cosines), and the
+  loader's ABI check on a shared library built in the test that reports another ABI.
 
 Units: SI (m, rad).
 """
@@ -26,6 +28,9 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
+import shutil
+import subprocess
 
 import numpy as np
 import pinocchio as pin
@@ -34,7 +39,7 @@ from scipy.spatial.transform import Rotation
 
 from pm_pin.core import CoreArrays, available
 from pm_pin.core._lib import library
-from pm_pin.errors import InvalidArgument
+from pm_pin.errors import ConvergenceError, InvalidArgument
 
 pytestmark = pytest.mark.skipif(not available(), reason="the compiled core is not built")
 
@@ -667,3 +672,72 @@ def test_a_wrist_reaches_every_orientation_in_its_guess_mode() -> None:
             _rot([0, 0, 1], q[0]) @ _rot([0, 1, 0], q[1]) @ _rot([1, 0, 0], q[2]), R, atol=1e-10
         )
         assert math.cos(q[1]) > 0.0  # the guess's mode (det of the rotation rows, cos q1)
+
+
+def test_the_tracked_fk_refuses_the_rocker_past_its_reach_and_says_where() -> None:
+    """The four-bar driven by its rocker, solved on all three rows of its '3d' closure
+    (the z row is zero: a tall passive block, no assembly sign, so FK tracks the path).
+    The rocker's reach ends where crank and coupler stretch into one line: the rocker's
+    tip at A_ + B_ from the crank's pivot, cos t3 = ((A_ + B_)^2 - G_^2 - C_^2) / (2 G_ C_)
+    (law of cosines). From t3 = 2 to a target below that limit the refusal names the
+    fraction of the path where the limit lies and why (no solution beyond: the steps
+    shrink), and the last point tracked is there, crank and coupler in line."""
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRUBZ(), _se3(), "crank")
+    j2 = model.addJoint(j1, pin.JointModelRZ(), _se3(p=(A_, 0, 0)), "coupler")
+    j3 = model.addJoint(0, pin.JointModelRZ(), _se3(p=(G_, 0, 0)), "rocker")
+    closure = (3, j2, _se3(p=(B_, 0, 0)), j3, _se3(p=(C_, 0, 0)))
+    cc = _core(CoreArrays.from_model(model, [closure], None, [j3]))
+    # the guess at t3 = 2, by hand: the crank tip on the circle |X - P| = B_ about the
+    # rocker's tip X, the elbow up (crank angle = direction of X + the triangle's angle)
+    t3 = 2.0
+    X = np.array([G_ + C_ * math.cos(t3), C_ * math.sin(t3)])
+    r = float(np.linalg.norm(X))
+    phi = math.atan2(X[1], X[0]) + math.acos((A_**2 + r**2 - B_**2) / (2 * A_ * r))
+    P = A_ * np.array([math.cos(phi), math.sin(phi)])
+    guess = np.array([math.cos(phi), math.sin(phi), math.atan2(*(X - P)[::-1]) - phi, t3])
+    assert np.linalg.norm(cc.residual(guess)) < 1e-14
+    limit = math.acos(((A_ + B_) ** 2 - G_**2 - C_**2) / (2 * G_ * C_))
+    for target in (1.3, 1.0):
+        t_star = (t3 - limit) / (t3 - target)  # fraction of the path at the limit
+        with pytest.raises(ConvergenceError) as info:
+            cc.fk(np.array([target]), guess)
+        found = re.search(r"singularity at (\S+) of the way \(([^)]*)\)", str(info.value))
+        assert found, str(info.value)
+        assert float(found.group(1)) == pytest.approx(t_star, abs=1e-3), str(info.value)
+        assert found.group(2) == "the steps shrink to nothing"
+        assert t_star - 1e-4 < cc.report.track_t <= t_star
+        q = cc.q_out  # the last point tracked: at the limit, the coupler in the crank's line
+        assert cc.actuated(q)[0] == pytest.approx(t3 + (target - t3) * cc.report.track_t)
+        assert abs(math.remainder(q[2], 2 * math.pi)) < 0.01
+        assert np.linalg.norm(cc.residual(q)) < 1e-8
+    # above the limit the same path is tracked to its end
+    q = cc.fk(np.array([1.6]), guess)
+    assert cc.actuated(q)[0] == 1.6 and np.linalg.norm(cc.residual(q)) <= 1e-12
+
+
+def test_a_library_of_another_abi_is_refused_naming_both_versions(tmp_path) -> None:
+    """A shared library built here whose pmc_abi_version() says 7 is refused by the
+    loader, the message naming the version found (7) and the one the bindings need (the
+    built core's own, which they load); one without the symbol cannot be loaded."""
+    from pm_pin.core import _lib
+
+    cc_bin = shutil.which("cc") or shutil.which("gcc")
+    if cc_bin is None:
+        pytest.skip("no C compiler")
+    need = library().pmc_abi_version()  # the loaded core's: the ABI the bindings accepted
+    for name, body in (
+        ("other", "int pmc_abi_version(void) { return 7; }"),
+        ("none", "int something_else(void) { return 2; }"),
+    ):
+        src, so = tmp_path / f"{name}.c", tmp_path / f"{name}.so"
+        src.write_text(body + "\n")
+        subprocess.run([cc_bin, "-shared", "-fPIC", "-o", str(so), str(src)], check=True)
+        lib, why = _lib._open(str(so))
+        assert lib is None
+        if name == "other":
+            assert why == f"{so} has ABI 7, these bindings need {need}"
+        else:
+            assert why.startswith(f"{so} cannot be loaded (")
+    lib, why = _lib._open(library()._name)
+    assert lib is not None and why == ""

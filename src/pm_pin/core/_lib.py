@@ -22,18 +22,27 @@ class CoreUnavailableWarning(RuntimeWarning):
     """The compiled core is not built: chain FK/IK run in Python instead (about 10x slower)."""
 
 
+def _open(path: str) -> tuple[ctypes.CDLL | None, str]:
+    """The shared library at ``path`` if it loads and has the ABI these bindings need
+    (:data:`ABI_VERSION`), else None and why, in one line."""
+    try:
+        lib = ctypes.CDLL(path)
+        version = lib.pmc_abi_version()
+    except (OSError, AttributeError, TypeError) as exc:
+        return None, f"{path} cannot be loaded ({exc})"
+    if version != ABI_VERSION:
+        return None, f"{path} has ABI {version}, these bindings need {ABI_VERSION}"
+    return lib, ""
+
+
 def _load() -> tuple[ctypes.CDLL | None, str]:
     try:
         mod = importlib.import_module("pm_pin.core._kinematics")
     except ImportError as exc:
         return None, f"pm_pin.core._kinematics is not built ({exc})"
-    try:
-        lib = ctypes.CDLL(mod.__file__)
-        version = lib.pmc_abi_version()
-    except (OSError, AttributeError, TypeError) as exc:
-        return None, f"{mod.__file__} cannot be loaded ({exc})"
-    if version != ABI_VERSION:
-        return None, f"{mod.__file__} has ABI {version}, these bindings need {ABI_VERSION}"
+    lib, why = _open(mod.__file__)
+    if lib is None:
+        return None, why
     if not all(hasattr(mod, f) for f in ("context", "fk", "ik")):
         return None, f"{mod.__file__} has no fast entry points (rebuild pm_pin)"
     _state["module"] = mod
