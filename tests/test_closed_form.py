@@ -858,3 +858,109 @@ def test_fk_never_returns_the_other_side_of_det_k_from_the_guess(seed: int, k: i
         return
     assert int(mech.singularity_report(Rk, s[k]).det_sign) == own
     assert tr.clear[0] and float(angle_between(Rk, tr.R[0])) < 1e-8
+
+
+# ---------------------------------------------------------------- the numpy reference, by hand
+# Mechanism(backend="auto") runs the compiled core; these hold the numpy reference
+# kinematics (the no-compiler path) to hand geometry too, each on both backends.
+BACKENDS = ["auto", "python"]
+
+
+def _travels_by_hand(mech: pm_pin.Mechanism, R: np.ndarray) -> np.ndarray:
+    """Slider travels [m] that close the rods at pose R: on each rail line C = B + s u
+    (u = (D - B) / |D - B|), the point at rod length L from A = O1 + R a, i.e. the root
+    of s^2 + 2 s u.(B - A) + |B - A|^2 - L^2 = 0 that lies on the rail."""
+    g = mech.geometry
+    s = np.empty(3)
+    for i in range(3):
+        u = (g.D[i] - g.B[i]) / np.linalg.norm(g.D[i] - g.B[i])
+        e = g.B[i] - (g.center + R @ g.a[i])
+        b = float(u @ e)
+        root = math.sqrt(b * b - float(e @ e) + float(g.rod_lengths[i]) ** 2)
+        on_rail = [x for x in (-b - root, -b + root) if 0.0 <= x <= np.linalg.norm(g.D[i] - g.B[i])]
+        assert len(on_rail) == 1  # the paper's geometry: the other root is past the rail end
+        s[i] = on_rail[0]
+    return s
+
+
+def _kappa_by_finite_differences(mech: pm_pin.Mechanism, R: np.ndarray, s: np.ndarray) -> float:
+    """cond_2 of d(rod-length residual)/d(rotation vector) at pose R, travels s, by
+    central differences of (|A_i - C_i|^2 - L_i^2) / (2 L_i) under R <- exp([d]x) R."""
+    g = mech.geometry
+    C = g.B + s[:, None] * (g.D - g.B) / np.linalg.norm(g.D - g.B, axis=1)[:, None]
+
+    def f(d: np.ndarray) -> np.ndarray:
+        A = g.center + (expm(_hat(d)) @ R @ g.a.T).T
+        return (np.sum((A - C) ** 2, axis=1) - g.rod_lengths**2) / (2.0 * g.rod_lengths)
+
+    h = 1e-6
+    J = np.column_stack([(f(h * e) - f(-h * e)) / (2.0 * h) for e in np.eye(3)])
+    return float(np.linalg.cond(J))
+
+
+def _hat(d: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_fk_finds_the_pose_whose_travels_were_closed_by_hand(backend: str) -> None:
+    # The FK's circles (slider sphere of radius L around each rail point meeting the
+    # anchor's circle) against the rail-line / rod-sphere intersection computed here.
+    mech = pm_pin.Mechanism(backend=backend)
+    R = rotation_xyz(0.1, -0.05, 0.08)
+    s = _travels_by_hand(mech, R)
+    modes = mech.fk_all(s)
+    assert min(float(angle_between(m.R, R)) for m in modes) < 1e-9
+    assert float(angle_between(mech.fk(s, rotation_xyz(0.12, -0.03, 0.05)), R)) < 1e-9
+    assert float(angle_between(mech.fk(s, keep_mode=False), R)) < 1e-9
+
+
+def _near_type2(mech: pm_pin.Mechanism) -> tuple[np.ndarray, np.ndarray, float]:
+    # A torsion of -13.4 deg, 0.4 deg from the paper's type II torsion: kappa_II ~ 190
+    R = rotation_z(math.radians(-13.4))
+    s = _travels_by_hand(mech, R)
+    return R, s, _kappa_by_finite_differences(mech, R, s)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_plain_newton_refuses_a_pose_near_type2_with_its_kappa(backend: str) -> None:
+    # keep_mode=False: Newton from a guess at the pose itself converges at once; the pose's
+    # kappa_II (finite differences here) is over the default limit of 100, so it is refused,
+    # and the refusal names that kappa. Just above its kappa the same call returns the pose.
+    mech = pm_pin.Mechanism(backend=backend)
+    R, s, kappa = _near_type2(mech)
+    assert 150.0 < kappa < 250.0
+    with pytest.raises(pm_pin.AssemblyModeChange) as info:
+        mech.fk(s, R, keep_mode=False)
+    assert info.value.reason == "near_type2"
+    assert f"kappa_II = {kappa:.3g} > max_condition = 100" in str(info.value)
+    assert float(angle_between(mech.fk(s, R, keep_mode=False, max_condition=None), R)) < 1e-9
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_plain_newton_kappa_limit_is_exact_at_the_boundary(backend: str) -> None:
+    # kappa_II a part in 1e7 over max_condition: refused; a part in 1e7 under: accepted
+    # (the Frobenius pre-test |K|_F^3 / |det K| >= kappa must not let the first through).
+    mech = pm_pin.Mechanism(backend=backend)
+    R, s, kappa = _near_type2(mech)
+    with pytest.raises(pm_pin.AssemblyModeChange, match="near_type2|kappa_II"):
+        mech.fk(s, R, keep_mode=False, max_condition=kappa * (1.0 - 1e-7))
+    got = mech.fk(s, R, keep_mode=False, max_condition=kappa * (1.0 + 1e-7))
+    assert float(angle_between(got, R)) < 1e-9
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_plain_newton_batch_refuses_the_pose_near_type2_by_index(backend: str) -> None:
+    # The batch FK without continuation: pose 1 of three is near type II; the refusal names
+    # it and its kappa; a limit just above that kappa lets all three through.
+    mech = pm_pin.Mechanism(backend=backend)
+    R1, s1, kappa = _near_type2(mech)
+    R0, R2 = rotation_xyz(0.1, -0.05, 0.08), np.eye(3)
+    R = np.stack([R0, R1, R2])
+    s = np.stack([_travels_by_hand(mech, Ri) for Ri in R])
+    with pytest.raises(pm_pin.AssemblyModeChange) as info:
+        mech.fk(s, R, keep_mode=False, max_condition=kappa * (1.0 - 1e-7))
+    assert info.value.reason == "near_type2"
+    assert "pose (1,)" in str(info.value) and f"kappa_II = {kappa:.3g}" in str(info.value)
+    got = mech.fk(s, R, keep_mode=False, max_condition=kappa * (1.0 + 1e-7))
+    assert max(float(angle_between(got[i], R[i])) for i in range(3)) < 1e-9
