@@ -943,7 +943,7 @@ def test_plain_newton_kappa_limit_is_exact_at_the_boundary(backend: str) -> None
     # (the Frobenius pre-test |K|_F^3 / |det K| >= kappa must not let the first through).
     mech = pm_pin.Mechanism(backend=backend)
     R, s, kappa = _near_type2(mech)
-    with pytest.raises(pm_pin.AssemblyModeChange, match="near_type2|kappa_II"):
+    with pytest.raises(pm_pin.AssemblyModeChange, match="kappa_II = "):
         mech.fk(s, R, keep_mode=False, max_condition=kappa * (1.0 - 1e-7))
     got = mech.fk(s, R, keep_mode=False, max_condition=kappa * (1.0 + 1e-7))
     assert float(angle_between(got, R)) < 1e-9
@@ -954,7 +954,7 @@ def test_plain_newton_batch_refuses_the_pose_near_type2_by_index(backend: str) -
     # The batch FK without continuation: pose 1 of three is near type II; the refusal names
     # it and its kappa; a limit just above that kappa lets all three through.
     mech = pm_pin.Mechanism(backend=backend)
-    R1, s1, kappa = _near_type2(mech)
+    R1, _s1, kappa = _near_type2(mech)
     R0, R2 = rotation_xyz(0.1, -0.05, 0.08), np.eye(3)
     R = np.stack([R0, R1, R2])
     s = np.stack([_travels_by_hand(mech, Ri) for Ri in R])
