@@ -314,3 +314,21 @@ def test_a_jog_does_not_follow_the_geodesic(mech: Mechanism) -> None:
 
     gap = np.degrees(angle_between(geodesic.rotations(s), mid).min())
     assert gap > 0.05, "slider-space interpolation leaves the geodesic"
+
+
+def test_the_papers_y_motion_plans_though_slider_3_stands_still(mech: Mechanism) -> None:
+    # Pure rotation about y leaves anchor 3 (on the y axis) where it is: slider 3's rate
+    # per unit path is round-off (~1e-18 m), which once put it in torque band 0 (speeds
+    # [0, 0]) and capped s'^2 at 0 everywhere, so the plan never started. By hand: slider
+    # 3 does not move, and the joint speed limit bounds the time from below.
+    path = paper_path("y")
+    _, s = _travel_mm(mech, path, 20_001)
+    assert np.ptp(s[:, 2]) < 1e-9 and np.ptp(s[:, 0]) > 20.0
+    plan = time_optimal(mech, path, limits="all", grid=200)
+    shortest = max(float(np.sum(np.abs(np.diff(s[:, i])))) for i in range(3)) / V_JOINT
+    assert shortest < plan.duration < 2.0 * shortest  # type: ignore[attr-defined]
+    t = np.linspace(0.0, plan.duration, 2001)  # type: ignore[attr-defined]
+    v = np.gradient(mech.ik(plan.timing.samples(t)[0].R) * 1e3, t, axis=0)  # type: ignore[attr-defined]
+    assert np.abs(v[:, :2]).max() <= V_JOINT * (1 + 1e-3)
+    assert np.abs(v[:, 2]).max() < 1e-6
+    assert size_drive(mech, plan.trajectory(1001), Drive()).passed  # type: ignore[attr-defined]

@@ -60,3 +60,13 @@ def test_a_motor_without_torque_at_top_speed_is_refused() -> None:
         torque_bands(Drive(motor=MOTORS["nema17-42byg228"], supply_voltage=3.0))
     with pytest.raises(InvalidArgument, match="speed_max"):
         torque_bands(Drive(), -1.0)
+
+
+def test_band_zero_holds_rest_only() -> None:
+    # bands [0, w_t] with w_t = t * step: a speed is in the first band whose top it does not
+    # exceed (a top met within rounding counts as met); band 0 holds w = 0 and nothing else
+    bands = torque_bands(Drive())
+    step = bands.speed_max / (len(bands) - 1)
+    w = np.array([0.0, 1e-300, 1e-20, 1e-12 * step, step * (1 - 1e-12), step, 1.5 * step, -1e-20])
+    assert bands.band(w).tolist() == [0, 1, 1, 1, 1, 1, 2, 1]
+    assert bands.band(np.array([2.0 * bands.speed_max])).tolist() == [len(bands) - 1]

@@ -62,6 +62,10 @@ class TorqueBands:
         w = np.abs(np.asarray(speed, dtype=float))
         step = self.speed_max / (len(self.speed) - 1)
         idx = np.ceil(w / step - 1e-9).astype(np.intp)
+        # band 0 is [0, 0]: a speed within the rounding allowance of 0 but above it (a
+        # slider that stands still but for round-off, as slider 3 in the paper's y motion)
+        # is in band 1, else its torque cap would be x <= 0 and the plan would never start
+        idx = np.where(w > 0.0, np.maximum(idx, 1), idx)
         return np.clip(idx, 0, len(self.speed) - 1)
 
     def torque(self, band: ArrayLike, speed: ArrayLike) -> FloatArray:
