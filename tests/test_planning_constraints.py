@@ -15,6 +15,7 @@ import pytest
 from pm_pin.drive import SCREWS, Drive, StepGenerator
 from pm_pin.planning.constraints import build_rows, path_dynamics, plan_limits
 from pm_pin.planning.path import paper_path, waypoint_path
+from pm_pin.planning.topp import _solve_rows
 
 
 def _truth(mech, drive, ps, u, x):  # type: ignore[no-untyped-def]
@@ -140,3 +141,31 @@ def test_rows_at_rest_use_the_screws_rest_branch(mech) -> None:  # type: ignore[
         ok = np.all((ends.values(uu, x) <= 0.0) | ~ends.active, axis=1)
         torque_use, _, _, _ = _truth(mech, drive, ps, uu, x)
         assert np.all(torque_use[[0, -1]][ok[[0, -1]]] <= 1.0)
+
+
+def test_a_timing_that_stops_inside_the_path_meets_the_rest_model_there(mech) -> None:  # type: ignore[no-untyped-def]
+    """Band speeds of 0 at an inner grid point (as a pass takes them from a previous
+    solution that stopped there) cap s'^2 at 0: the timing stops there, and it is solved
+    again with that point's rest rows. At s' = 0 the drive's model takes the driving
+    branch whatever the force, so braking into the stop and starting out of it must fit
+    the torque of that branch: checked with the inverse dynamics and the drive's own
+    torque model on the solution's own s'' on both sides of the stop."""
+    drive = Drive()
+    lim = plan_limits(drive, "drive")
+    s = np.linspace(0.0, 1.0, 201)
+    ps = paper_path("x").evaluate(s)
+    pd = path_dynamics(mech, ps)
+    cw = 2.0 * np.pi * np.abs(pd.d1) / drive.screw.lead
+    speed = cw * np.sqrt(build_rows(pd, lim).x_cap)[:, None]
+    k = 100
+    speed[k] = 0.0
+    x, _, _ = _solve_rows(pd, lim, s, speed_hi=speed)
+    assert x is not None
+    assert x[k] == 0.0 and np.all(x[1:k] > 0.0) and np.all(x[k + 1 : -1] > 0.0)
+    u = np.diff(x) / (2.0 * np.diff(s))
+    worst = 0.0
+    for uu in (np.concatenate([u, u[-1:]]), np.concatenate([u[:1], u])):  # after, before
+        torque_use, _, sdot, _ = _truth(mech, drive, ps, uu, np.maximum(x, 0.0))
+        assert np.all(sdot[k] == 0.0)
+        worst = max(worst, float(torque_use[k].max()))
+    assert 0.99 < worst <= 1.0  # the torque binds at the stop, within the rest model
