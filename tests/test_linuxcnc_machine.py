@@ -15,8 +15,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +29,7 @@ import numpy as np
 import pytest
 
 from pm_pin.export import linuxcnc_machine as lm
+from pm_pin.export.linuxcnc import NON_RT_STALL_S
 from pm_pin.machine.model import Machine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -392,3 +395,170 @@ def test_hexapod_in_linuxcnc_matches_genhexkins(tmp_path: Path) -> None:
     assert np.all(spread > 5.0)  # the poses do move every leg
     angles = np.array([mv["task_cmd"][3:6] for mv in a["moves"]])
     assert np.all(np.ptp(angles, axis=0) > 5.0)  # and turn about every axis
+
+
+# ------------------------------------------------------------- five-bar and the paper's machine
+FIVE_BAR = ROOT / "machines" / "five_bar" / "five_bar.toml"
+PAPER = ROOT / "machines" / "psus_paper" / "psus_paper.toml"
+#: The five-bar's dimensions (machines/generate.py, FIVE_BAR) [mm]: motors at (-60, 0) and
+#: (60, 0), proximal links 150, distal links 200.
+FB_MOTOR_X, FB_PROXIMAL, FB_DISTAL = (-60.0, 60.0), 150.0, 200.0
+
+
+def _five_bar_ik(x: float, y: float) -> np.ndarray:
+    """Motor angles [deg] from +X of the five-bar at effector (x, y) [mm], closed form.
+
+    Motor i's elbow is where the circle of the proximal link about the motor meets the
+    circle of the distal link about the effector; of the two, the machine's working mode
+    (elbows outwards): elbow 1 left of the line motor 1 -> effector (angle + gamma),
+    elbow 2 right of motor 2 -> effector (angle - gamma), gamma the angle at the motor in
+    the triangle motor, elbow, effector (law of cosines)."""
+    out = []
+    for mx, side in zip(FB_MOTOR_X, (1.0, -1.0), strict=True):
+        d = math.hypot(x - mx, y)
+        gamma = math.acos((FB_PROXIMAL**2 + d * d - FB_DISTAL**2) / (2 * FB_PROXIMAL * d))
+        out.append(math.degrees(math.atan2(y, x - mx) + side * gamma))
+    return np.array(out)
+
+
+def _rpy(abc_deg: np.ndarray) -> np.ndarray:
+    """R = Rz(C) Ry(B) Rx(A) of A B C [deg] (the machine files' convention)."""
+    a, b, c = np.radians(abc_deg)
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
+    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
+    result: np.ndarray = rz @ ry @ rx
+    return result
+
+
+def _paper_ik(abc_deg: np.ndarray) -> np.ndarray:
+    """Slider travels [mm] of the paper's mechanism at A B C [deg]: pm_pin's closed-form
+    IK on the numpy reference (Mechanism, backend='python'; not the C chain core)."""
+    from pm_pin.psus.mechanism import Mechanism
+
+    s: np.ndarray = Mechanism(backend="python").ik(_rpy(abc_deg)) * 1e3
+    return s
+
+
+def _target(line: str) -> np.ndarray:
+    """The coordinates of a G0 / G1 line (its F word left out)."""
+    return np.array([float(w[1:]) for w in line.split()[1:] if w[0] != "F"])
+
+
+def test_five_bar_oracle_is_the_machine_file() -> None:
+    """The closed form gives the machine file's home motor angles at its home (0, 220) mm,
+    and the other elbow mode (sides swapped) does not: the oracle's mode is the file's."""
+    m = Machine.load(FIVE_BAR)
+    tu, ju = _units(m)
+    home = m.home_task * tu
+    np.testing.assert_allclose(_five_bar_ik(*home), m.home_actuated * ju, atol=1e-9, rtol=0)
+    q = m.cm.q_home
+    for xy in ((30.0, 200.0), (-40.0, 250.0), (10.0, 160.0)):
+        q = m.ik_q(np.array(xy) / tu, q)
+        np.testing.assert_allclose(
+            _five_bar_ik(*xy), m.from_joint(m.cm.actuated(q)) * ju, atol=1e-7, rtol=0
+        )
+
+
+@pytest.mark.parametrize("path", [FIVE_BAR, PAPER], ids=["five_bar", "psus_paper"])
+def test_harness_matches_the_closed_forms(path: Path, tmp_path: Path) -> None:
+    """The generated C of the five-bar and of the paper's machine against the closed
+    forms (five-bar: two circle intersections; paper: Mechanism on numpy) to 1e-6 mm or
+    deg on the export's program poses, and its FK returns the pose."""
+    m = Machine.load(path)
+    oracle = _five_bar_ik if path == FIVE_BAR else (lambda *abc: _paper_ik(np.array(abc)))
+    h = Harness(m, tmp_path)
+    try:
+        prev = np.zeros(6)
+        for line in lm.program_lines(m, lm.axis_box(m)):
+            t = _target(line)
+            status, joints = h.ik(_pose6(m, t))
+            assert status == 0, line
+            np.testing.assert_allclose(joints, oracle(*t), atol=1e-6, rtol=0, err_msg=line)
+            status, pose = h.fk(joints, prev)
+            assert status == 0, line
+            np.testing.assert_allclose(pose, _pose6(m, t), atol=1e-7, rtol=0, err_msg=line)
+            prev = pose
+    finally:
+        h.close()
+
+
+def _export_cli(path: Path, folder: Path, loop_back: bool) -> list[str]:
+    """``pm-pin machine export linuxcnc`` (a subprocess) into ``folder``; the MDI program:
+    the exported .ngc's G0 moves, then G1 moves back through the same poses, then home."""
+    cmd = [sys.executable, "-m", "pm_pin", "machine", "export", "linuxcnc", str(path),
+           str(folder), "--name", COMP, "--display", "./display.sh"]  # fmt: skip
+    if loop_back:
+        cmd.append("--loop-back")
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    g0 = [ln for ln in (folder / f"{COMP}.ngc").read_text().splitlines() if ln.startswith("G0 ")]
+    feed = "F1200" if "X" in g0[0] else "F600"  # [mm/min] or [deg/min]
+    g1 = [ln.replace("G0 ", "G1 ", 1) + " " + feed for ln in reversed(g0[1:-1])]
+    return g0[:-1] + g1 + g0[-1:]
+
+
+def _check_moves(result: dict[str, Any], mdi: list[str], oracle: Any, home: np.ndarray) -> float:
+    """Every move's joint commands against the oracle to 1e-6 [mm or deg]: LinuxCNC's joint
+    positions, and HAL's joint.N.motor-pos-cmd, which homing offset to read 0 at home (the
+    feedback reads 0 at start-up) so the oracle's change from ``home`` [task units]; the
+    largest difference."""
+    assert result["errors"] == [], result["errors"]
+    assert len(result["moves"]) == len(mdi)
+    at_home = oracle(*home)
+    worst = 0.0
+    for move, line in zip(result["moves"], mdi, strict=True):
+        want = oracle(*_target(line))
+        np.testing.assert_allclose(move["joint_cmd"], want, atol=1e-6, rtol=0, err_msg=line)
+        motor = np.asarray(move["motor_pos_cmd"])
+        np.testing.assert_allclose(motor, want - at_home, atol=1e-6, rtol=0, err_msg=line)
+        worst = max(worst, float(np.max(np.abs(motor - (want - at_home)))))
+    spread = np.ptp([mv["motor_pos_cmd"] for mv in result["moves"]], axis=0)
+    assert np.all(spread > 10.0)  # the program moves every joint
+    return worst
+
+
+@pytest.mark.integration
+def test_five_bar_in_linuxcnc_through_stepgen(tmp_path: Path) -> None:
+    """The five-bar as ``pm-pin machine export linuxcnc`` writes it (software step
+    generators, the loop closed on their count) runs a G0 / G1 program in real LinuxCNC:
+    after every move the motor commands (HAL joint.N.motor-pos-cmd [deg]) equal the
+    closed-form IK to 1e-6 deg, and the step generators' feedback (motor-pos-fb) is within
+    one step of the command."""
+    m = Machine.load(FIVE_BAR)
+    mdi = _export_cli(FIVE_BAR, tmp_path, loop_back=False)
+    assert "stepgen" in (tmp_path / f"{COMP}.hal").read_text()
+    # Without a realtime kernel the base thread (the pulses) stalls while the servo thread
+    # runs on: the count lags the command by up to the speed times the stall. Only the
+    # following-error limits are widened to that (pm_pin.export.linuxcnc's reasoning).
+    ini = tmp_path / f"{COMP}.ini"
+    ferror = float(max(a.max_velocity for a in m.actuators) * _units(m)[1][0] * NON_RT_STALL_S)
+    text = re.sub(r"^(MIN_)?FERROR = .*$", lambda g: f"{g[1] or ''}FERROR = {ferror!r}",
+                  ini.read_text(), flags=re.M)  # fmt: skip
+    ini.write_text(text)
+    result = _run_linuxcnc(tmp_path, 2, mdi, comp=True)
+    worst = _check_moves(result, mdi, _five_bar_ik, m.home_task * _units(m)[0])
+    step = _units(m)[1] / np.array([a.drive.scale for a in m.actuators])  # [deg per step]
+    lag = max(float(np.max(np.abs(np.subtract(mv["motor_pos_fb"], mv["motor_pos_cmd"]))
+                               / step)) for mv in result["moves"])  # fmt: skip
+    for move in result["moves"]:
+        np.testing.assert_allclose(_target(move["mdi"]), move["task_cmd"][:2], atol=1e-9, rtol=0)
+    print(f"five-bar: largest |cmd - closed form| {worst:.3g} deg; "
+          f"largest |stepgen fb - cmd| {lag:.3g} steps")  # fmt: skip
+    assert lag <= 1.0
+
+
+@pytest.mark.integration
+def test_paper_machine_in_linuxcnc_matches_the_closed_form(tmp_path: Path) -> None:
+    """The paper's machine file, exported by ``pm-pin machine export linuxcnc --loop-back``,
+    runs a G0 / G1 program of A B C moves in real LinuxCNC: after every move the slider
+    commands (HAL joint.N.motor-pos-cmd [mm]) equal pm_pin's closed-form paper IK on numpy
+    to 1e-6 mm, and the commanded A B C are the program's."""
+    mdi = _export_cli(PAPER, tmp_path, loop_back=True)
+    assert "stepgen" not in (tmp_path / f"{COMP}.hal").read_text()
+    result = _run_linuxcnc(tmp_path, 3, mdi, comp=True)
+    home = Machine.load(PAPER).home_task * 180 / math.pi
+    worst = _check_moves(result, mdi, lambda *abc: _paper_ik(np.array(abc)), home)
+    for move in result["moves"]:
+        np.testing.assert_allclose(move["task_cmd"][3:6], _target(move["mdi"]), atol=1e-9,
+                                   rtol=0)  # fmt: skip
+    print(f"psus_paper: largest |cmd - closed form| {worst:.3g} mm")

@@ -225,7 +225,9 @@ def _cmd_export_linuxcnc(args: argparse.Namespace) -> int:
     from pm_pin.export.linuxcnc_machine import component_name, write_machine_linuxcnc
 
     m = _load(args)
-    paths = write_machine_linuxcnc(m, args.dir, name=args.name)
+    paths = write_machine_linuxcnc(
+        m, args.dir, name=args.name, display=args.display, steppers=not args.loop_back
+    )
     name = args.name or component_name(m)
     print(f"machine export linuxcnc: wrote {len(paths)} files to {args.dir}")
     print(f"  sudo halcompile --install {args.dir}/{name}.comp && linuxcnc {args.dir}/{name}.ini")
@@ -328,6 +330,15 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
     e.add_argument("machine", metavar="MACHINE.toml", help="the machine file")
     e.add_argument("dir", metavar="DIR", help="the folder to write")
     e.add_argument("--name", default=None, help="component name (default: <machine>_kins)")
+    e.add_argument(
+        "--display", default="axis", metavar="PROG",
+        help="[DISPLAY] DISPLAY, started as 'PROG -ini FILE' (default: axis)",
+    )  # fmt: skip
+    e.add_argument(
+        "--loop-back", action="store_true",
+        help="each joint's command looped back as its feedback, no step generators "
+        "(a kinematics check)",
+    )  # fmt: skip
     e.set_defaults(func=_cmd_export_linuxcnc)
 
     from pm_pin.cli import machine_motion, machine_workspace

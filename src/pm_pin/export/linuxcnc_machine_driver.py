@@ -7,7 +7,8 @@ The ``[DISPLAY] DISPLAY`` program of a headless run of a configuration from
 Environment: ``PM_PIN_LCNC_PLAN`` (JSON: ``{"timeout_s": 20, "joints": 3, "mdi": ["G0 X1",
 ...]}``) and ``PM_PIN_LCNC_RESULT`` (the JSON written). It resets E-stop, turns the
 machine on, homes every joint, then sends each line in MDI mode, waits until motion is
-idle and in position, and records ``joint.N.motor-pos-cmd`` (HAL, [mm or deg]), the
+idle and in position, and records ``joint.N.motor-pos-cmd`` and ``joint.N.motor-pos-fb``
+(HAL, [mm or deg]: the command and the feedback, a step generator's count), the
 commanded task position (X Y Z [mm], A B C [deg]) and the error messages; and
 the task position after homing (``homed_task``: the forward kinematics of the home joints).
 """
@@ -90,6 +91,7 @@ def main() -> int:
                 {
                     "mdi": line,
                     "motor_pos_cmd": [hal.get_value(f"joint.{i}.motor-pos-cmd") for i in range(n)],
+                    "motor_pos_fb": [hal.get_value(f"joint.{i}.motor-pos-fb") for i in range(n)],
                     "joint_cmd": list(st.joint_position[:n]),
                     "task_cmd": list(st.position[:6]),
                     "errors": drain(),
