@@ -5,10 +5,17 @@ Builds the host harness of :func:`pm_pin.export.linuxcnc_machine.harness_source`
 component's own C: the core, the generated model header, pmm_kins.c) with gcc -O2 and
 -Os (LinuxCNC builds modules with -Os), and prints per call, CPU time (fair on a loaded
 host), the median of repeated runs: IK warm and FK warm (each call at the same pose,
-from its own last solution: the converged check plus both working-mode checks), and in
-the same run the floor,
-the bare tree FK (pmc_forward) of the same model; then the Python chain engine's
-Machine.ik / fk per call beside it.
+from its own last solution: the IK's working mode at the guess, one Jacobian and one
+LU, then the converged check; the second mode check is skipped because the solution is
+the guess bit for bit), IK on a moving pose (a triangle wave of 0.01 mm or deg steps:
+Newton steps and the mode check at the solution as well), and in the same run the
+floor, the bare tree FK (pmc_forward) of the same model; then the Python chain
+engine's Machine.ik / fk per call beside it.
+
+Figures on the hexapod (2 shared cores, load ~5): -O2 IK 2.56 us, warm FK 2.87 us,
+moving IK 8.5 us, tree FK 0.57 us; -Os IK 2.85, FK 2.99, moving IK 9.3 us. The IK
+target of 2 us is not met: one mode check (Jacobian and a 21 x 21 LU, 2.7 us) is the
+whole same-pose call.
 
     python benchmarks/linuxcnc_machine_kins.py [--machine machines/hexapod/hexapod.toml]
 """
@@ -70,11 +77,12 @@ def main(argv: list[str] | None = None) -> int:
                 if int(f[0]) != 0:
                     print(f"a call failed: {out.stdout}")
                     return 1
-                rows.append([float(x) for x in f[1:4]])
-            ik, fk, tree = np.median(rows, axis=0)
+                rows.append([float(x) for x in f[1:5]])
+            ik, fk, tree, moving = np.median(rows, axis=0)
             print(
-                f"{m.name} {opt}: IK {ik:.2f} us, warm FK {fk:.2f} us per call "
-                f"(floor: tree FK {tree:.2f} us; CPU time, median of {args.repeats})"
+                f"{m.name} {opt}: IK {ik:.2f} us, warm FK {fk:.2f} us per call, IK on a moving "
+                f"pose {moving:.2f} us (floor: tree FK {tree:.2f} us; CPU time, median of "
+                f"{args.repeats})"
             )
     task = home / tu + np.where([k in "XYZ" for k in m.task], 5e-3, np.radians(2.0))
     q = m.ik_q(task)

@@ -338,7 +338,8 @@ static int pmm_forward(pmm_state *s, const double *joints, double *pose)
     pmc_options opt;
     pmc_report rep;
     double qa[PMM_NACT > 0 ? PMM_NACT : 1], check[PMM_NACT > 0 ? PMM_NACT : 1];
-    double oMi[12 * PMM_NJOINTS], oMf[12], abc[3];
+    double oMi[12 * (PMM_TOOL_JOINT + 1)], oMf[12], abc[3];
+    pmc_model tool_tree;
     int k, status;
     s->limit_joint = -1;
     for (k = 0; k < PMM_NACT; k++) {
@@ -359,7 +360,11 @@ static int pmm_forward(pmm_state *s, const double *joints, double *pose)
     status = pmm_joints_of(s, s->q, PMM_FK_LIMIT_MARGIN, check);
     if (status != PMM_OK)
         return status;
-    pmc_forward(&pmm_model, s->q, oMi);
+    /* the tool joint's placement needs the joints before it only (a parent's index is
+     * below its child's): the tree FK of the model cut after the tool joint */
+    tool_tree = pmm_model;
+    tool_tree.njoints = PMM_TOOL_JOINT + 1;
+    pmc_forward(&tool_tree, s->q, oMi);
     pmc_frame_placement(oMi, PMM_TOOL_JOINT, pmm_tool_frame, oMf);
     pmm_matrix_rpy(oMf, abc);
     memcpy(s->q_fk, s->q, sizeof s->q_fk);
@@ -550,7 +555,9 @@ def harness_source(name: str) -> str:
     joints, then the previous pose) -> ``status x y z a b c`` (FK); ``r`` resets the state
     to home; ``t N x y z a b c`` times N IK calls at that pose (warm: from its own
     solution) and N FK calls of its joints, and the bare tree FK (``pmc_forward``) of the
-    same model, printing ``status ik_us fk_us tree_us 0`` (CPU time per call).
+    same model, then N IK calls along a triangle wave of 0.01 mm (or deg) steps on every
+    task coordinate (a servo loop's moving pose: Newton steps and both mode checks),
+    printing ``status ik_us fk_us tree_us ik_moving_us`` (CPU time per call).
     """
     return (
         '#include "pmm_model.h"\n#include "pmc_linalg.c"\n#include "pmc_kin.c"\n'
@@ -598,7 +605,7 @@ int main(void)
                 printf(" %.17g", pose[k]);
             printf("\n");
         } else if (line[0] == 't') {
-            double t0, t_ik, t_fk, t_tree, out[6], oMi[12 * PMM_NJOINTS], sink = 0.0;
+            double t0, t_ik, t_fk, t_tree, t_move, out[6], oMi[12 * PMM_NJOINTS], sink = 0.0;
             sscanf(p, "%d%n", &n, &used);
             p += used;
             for (k = 0; k < 6; k++, p += used)
@@ -620,9 +627,17 @@ int main(void)
                 sink += oMi[12 * PMM_NJOINTS - 1];
             }
             t_tree = (pmm_now() - t0) / n;
-            (void)pos;
-            printf("%d %.6g %.6g %.6g %g\n", status, 1e6 * t_ik, 1e6 * t_fk, 1e6 * t_tree,
-                   sink * 0.0);
+            memcpy(out, pose, sizeof out);
+            t0 = pmm_now();
+            for (k = 0; k < n; k++) { /* a triangle wave of 0.01 mm or deg steps */
+                double d = 0.01 * (double)((k & 64) ? 64 - (k & 63) : (k & 63));
+                for (pos = 0; pos < PMM_NTASK; pos++)
+                    out[pmm_task_letter[pos]] = pose[pmm_task_letter[pos]] + d;
+                status |= pmm_inverse(&s, out, joints);
+            }
+            t_move = (pmm_now() - t0) / n;
+            printf("%d %.6g %.6g %.6g %.6g\n", status + (int)(sink * 0.0), 1e6 * t_ik,
+                   1e6 * t_fk, 1e6 * t_tree, 1e6 * t_move);
         }
         fflush(stdout);
     }
