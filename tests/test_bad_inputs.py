@@ -753,6 +753,18 @@ CLI: list[tuple[str, list[str], int, str]] = [
     ),
     ("export-urdf-onto-file", ["export", "urdf", "{tmp}/file.txt"], 2, "file.txt"),
     (
+        "machine-export-linuxcnc-display",
+        ["machine", "export", "linuxcnc", FIVE_BAR, "{tmp}/l", "--display", ""],
+        2,
+        "display must be one line",
+    ),
+    (
+        "machine-export-linuxcnc-name",
+        ["machine", "export", "linuxcnc", FIVE_BAR, "{tmp}/l", "--name", "Bad-Name"],
+        2,
+        "component name 'Bad-Name'",
+    ),
+    (
         "params-missing",
         ["ik", "--xyz", "0", "0", "0", "--params", "{tmp}/none.toml"],
         2,

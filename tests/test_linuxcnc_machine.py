@@ -562,3 +562,38 @@ def test_paper_machine_in_linuxcnc_matches_the_closed_form(tmp_path: Path) -> No
         np.testing.assert_allclose(move["task_cmd"][3:6], _target(move["mdi"]), atol=1e-9,
                                    rtol=0)  # fmt: skip
     print(f"psus_paper: largest |cmd - closed form| {worst:.3g} mm")
+
+
+def _ini_values(text: str, section: str) -> dict[str, str]:
+    part = text.split(f"[{section}]\n", 1)[1].split("\n[", 1)[0]
+    return dict(ln.split(" = ", 1) for ln in part.splitlines() if " = " in ln)
+
+
+def test_ini_scale_and_limits_are_the_drives(tmp_path: Path) -> None:
+    """The INI's joint SCALE is the drive's steps per unit by hand (paper: 200 full steps x
+    8 microsteps / 8 mm lead of a Tr8x8 = 200 steps/mm; five-bar: 200 x 16 x 5:1 gear / 360
+    deg), and its joint limits are the machine file's min / max."""
+    for path, scale, lo_hi in ((PAPER, 200.0, (0.0, 212.40825341574853)),
+                               (FIVE_BAR, 200 * 16 * 5 / 360, (74.4594307073458,
+                                                               194.4594307073458))):  # fmt: skip
+        m = Machine.load(path)
+        lm.write_machine_linuxcnc(m, tmp_path / m.name, name=COMP, box=lm.axis_box(m))
+        j0 = _ini_values((tmp_path / m.name / f"{COMP}.ini").read_text(), "JOINT_0")
+        assert float(j0["SCALE"]) == pytest.approx(scale, rel=1e-12)
+        assert (float(j0["MIN_LIMIT"]), float(j0["MAX_LIMIT"])) == pytest.approx(lo_hi, abs=1e-9)
+
+
+def test_harness_fk_refuses_joints_past_the_upper_limit(tmp_path: Path) -> None:
+    """FK refuses joints 1 mm above a limit (the walk test checks below), and accepts them
+    within FK_LIMIT_MARGIN of it: the paper's machine at home, slider 1 moved."""
+    m = Machine.load(PAPER)
+    h = Harness(m, tmp_path)
+    try:
+        home = m.home_actuated * 1e3
+        status, _ = h.fk(np.array([m.limits.upper[0] * 1e3 + 1.0, *home[1:]]), np.zeros(6))
+        assert status == lm.PMM_E_LIMIT
+        status, pose = h.fk(home, np.zeros(6))
+        assert status == 0
+        np.testing.assert_allclose(pose, np.zeros(6), atol=1e-9)
+    finally:
+        h.close()

@@ -54,6 +54,7 @@ MODULES = {
     "calibration": 48,
     "study": 58,
     "machine/file": 40,
+    "export/linuxcnc_machine": 22,
 }
 
 
