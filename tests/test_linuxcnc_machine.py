@@ -590,10 +590,18 @@ def test_harness_fk_refuses_joints_past_the_upper_limit(tmp_path: Path) -> None:
     h = Harness(m, tmp_path)
     try:
         home = m.home_actuated * 1e3
-        status, _ = h.fk(np.array([m.limits.upper[0] * 1e3 + 1.0, *home[1:]]), np.zeros(6))
-        assert status == lm.PMM_E_LIMIT
+        for past in (1.0, 500.0):  # 500 mm: no assembly there; the limit is said, not that
+            joints = np.array([m.limits.upper[0] * 1e3 + past, *home[1:]])
+            status, _ = h.fk(joints, np.zeros(6))
+            assert status == lm.PMM_E_LIMIT, past
         status, pose = h.fk(home, np.zeros(6))
         assert status == 0
         np.testing.assert_allclose(pose, np.zeros(6), atol=1e-9)
     finally:
         h.close()
+
+
+def test_default_component_name() -> None:
+    """The default component is '<machine name>_kins' (the module docstring's name)."""
+    assert lm.component_name(Machine.load(FIVE_BAR)) == "five_bar_kins"
+    assert lm.component_name(Machine.load(PAPER)) == "psus_paper_kins"
