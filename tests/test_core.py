@@ -495,7 +495,7 @@ int main(int argc, char **argv)
     }
     axis[6 * 1 + 2] = axis[6 * 2 + 2] = axis[6 * 3] = 1.0;
     pmc_model m = {4, 3, 3, parent, kind, idx_q, idx_v, placement, axis,
-                   0, NULL, NULL, NULL, 0, 0, NULL, 1, act, 2, passive};
+                   0, NULL, NULL, NULL, 0, 0, NULL, 1, act, 2, passive, NULL, NULL};
     if (pmc_check(&m) != PMC_MODEL_OK)
         return 2;
     double q[3] = {atof(argv[1]), atof(argv[2]), atof(argv[3])}, oMi[48];

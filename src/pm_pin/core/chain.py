@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pm_pin.core._lib import library, module, reason
+from pm_pin.core.blocks import BlockPlan, block_plan
 from pm_pin.core.export import CoreArrays
 from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.validate import ROTATION_TOL
@@ -50,6 +51,7 @@ _MODEL_ERRORS = {
     5: "a closure kind or joint out of range",
     6: "solver rows out of range",
     7: "an actuated joint without exactly one DOF",
+    8: "a block plan that does not fit the system",
 }
 
 _vp, _int, _dbl = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
@@ -65,7 +67,25 @@ class _Model(ctypes.Structure):
         ("nrows", _int), ("nsolver_rows", _int), ("solver_rows", _vp),
         ("nactuated", _int), ("actuated_joint", _vp),
         ("npassive", _int), ("passive_v", _vp),
+        ("ik_blocks", _vp), ("fk_blocks", _vp),
     ]  # fmt: skip
+
+
+class _Blocks(ctypes.Structure):
+    _fields_ = [
+        ("task_joint", _int), ("task_kind", _int), ("n", _int), ("nblocks", _int),
+        ("sign", _int), ("row", _vp), ("col", _vp), ("start", _vp),
+    ]  # fmt: skip
+
+
+def _c_blocks(plan: BlockPlan) -> tuple[_Blocks, tuple[np.ndarray, ...]]:
+    """The pmc_blocks of a plan, and the arrays it points into (keep them alive)."""
+    arrays = tuple(np.ascontiguousarray(x, np.int32) for x in (plan.row, plan.col, plan.start))
+    b = _Blocks(
+        plan.task_joint, plan.task_kind, len(plan.row), len(plan.start) - 1, plan.sign,
+        *(_ptr(x) for x in arrays),
+    )  # fmt: skip
+    return b, arrays
 
 
 class _Task(ctypes.Structure):
@@ -168,6 +188,11 @@ class CoreChain:
     Build it with :meth:`from_chain` (a :class:`~pm_pin.chain.model.ChainModel`) or
     :meth:`from_arrays`. Frames are named as in the Pinocchio model (``frame_names``).
 
+    ``blocks`` (default True): the solvers factor their square systems block by block
+    where the chain's structure splits them (:mod:`pm_pin.core.blocks`; the FK plan is
+    found here, an IK plan per task frame and kind at its first solve); False: the dense
+    LU throughout (the same solutions to rounding, the same working modes).
+
     Raises:
         RuntimeError: the compiled core is not built (``pm_pin.core.reason()`` says why).
         UnsupportedModel: a joint kind the core does not implement.
@@ -178,6 +203,7 @@ class CoreChain:
         arrays: CoreArrays,
         frames: dict[str, tuple[int, FloatArray]] | None = None,
         q_home: ArrayLike | None = None,
+        blocks: bool = True,
     ) -> None:
         lib = library()
         if lib is None:
@@ -201,8 +227,14 @@ class CoreChain:
             _ptr(a.closure_frame),
             a.nrows, len(a.solver_rows), _ptr(a.solver_rows),
             self.n_actuated, _ptr(a.actuated_joint),
-            len(a.passive_v), _ptr(a.passive_v),
+            len(a.passive_v), _ptr(a.passive_v), None, None,
         )  # fmt: skip
+        self.blocks = bool(blocks)
+        # block plans (pmc_blocks) and the arrays they point into, kept alive here
+        self._plans: dict[tuple[int, int] | None, tuple[_Blocks, tuple[np.ndarray, ...]] | None]
+        self._plans = {}
+        if self.blocks:
+            self._m.fk_blocks = self._plan_address(None)
         if _TASK_DTYPE.itemsize != ctypes.sizeof(_Task) or _REPORT_DTYPE.itemsize != ctypes.sizeof(
             _Report
         ):
@@ -241,14 +273,30 @@ class CoreChain:
         self._q_out = np.zeros(self.nq)
         self._task_key: tuple[str, int] | None = None  # the frame and kind the task holds
 
+    def _plan_address(self, task: tuple[int, int] | None) -> int | None:
+        """The address of the pmc_blocks of the IK system of ``task`` (joint, kind), or of
+        the FK system (None); None where the system does not split or plans are off."""
+        if not self.blocks:
+            return None
+        if task not in self._plans:
+            plan = block_plan(self.arrays, task)
+            self._plans[task] = None if plan is None else _c_blocks(plan)
+        entry = self._plans[task]
+        return None if entry is None else ctypes.addressof(entry[0])
+
+    def plan(self, joint: int, kind: int) -> BlockPlan | None:
+        """The block plan of the IK system of a task on ``joint`` of ``kind`` (1 position,
+        2 rotation, 3 pose), as the solvers use it (None: dense)."""
+        return block_plan(self.arrays, (joint, kind)) if self.blocks else None
+
     # ----------------------------------------------------------- constructors
     @classmethod
-    def from_chain(cls, cm: Any) -> CoreChain:
+    def from_chain(cls, cm: Any, blocks: bool = True) -> CoreChain:
         """The core of a :class:`~pm_pin.chain.model.ChainModel` (its tree, closures,
-        independent rows, actuated joints, frames and home)."""
+        independent rows, actuated joints, frames and home); ``blocks`` as the class says."""
         model = cm.model
         frames = {f.name: (int(f.parentJoint), _se3_row(f.placement)) for f in model.frames}
-        return cls(CoreArrays.from_chain(cm), frames, cm.q_home)
+        return cls(CoreArrays.from_chain(cm), frames, cm.q_home, blocks)
 
     @classmethod
     def from_arrays(cls, arrays: CoreArrays, model: Any = None) -> CoreChain:
@@ -260,7 +308,7 @@ class CoreChain:
 
     def copy(self) -> CoreChain:
         """Another CoreChain of the same chain, with its own workspace (for another thread)."""
-        return CoreChain(self.arrays, self.frames, self.q_home)
+        return CoreChain(self.arrays, self.frames, self.q_home, self.blocks)
 
     # ------------------------------------------------------------- checks
     def _q(self, q: ArrayLike, name: str = "q") -> FloatArray:
@@ -563,6 +611,7 @@ class CoreChain:
             task.kind, task.joint = kind, joint
             np.copyto(self._task_frame, placement)
             self._task_key = key
+            self._m.ik_blocks = self._plan_address((joint, kind))
 
     def _targets(
         self, position: ArrayLike | None, rotation: ArrayLike | None, copy: bool = False
@@ -687,6 +736,8 @@ class CoreChain:
         q = np.empty((max(n, 1), self.nq))
         reps = np.zeros(max(n, 1), _REPORT_DTYPE)
         opt = self._options(tol, max_iter, keep_mode)
+        self._m.ik_blocks = self._plan_address((joint, int(tasks["kind"][0])))
+        self._task_key = None  # the single-solve task is set anew (and its plan with it)
         self._fn["pmc_ik_batch"](
             self._mp, n, _ptr(tasks), _ptr(g), stride, int(path), ctypes.addressof(opt),
             self._wp, self._iwp, _ptr(q), _ptr(reps),

@@ -80,8 +80,26 @@ enum pmc_model_error {
     PMC_MODEL_BAD_INDEX = 4,  /* idx_q / idx_v not contiguous per kind             */
     PMC_MODEL_BAD_CLOSURE = 5,/* closure kind or joint out of range                */
     PMC_MODEL_BAD_ROWS = 6,   /* solver rows out of range                          */
-    PMC_MODEL_BAD_ACTUATED = 7/* actuated joint not one-DOF, or indices off        */
+    PMC_MODEL_BAD_ACTUATED = 7,/* actuated joint not one-DOF, or indices off       */
+    PMC_MODEL_BAD_BLOCKS = 8  /* a block plan that is not one (pmc_blocks_check)   */
 };
+
+/* A block-triangular ordering of a solver's square system A (rows: the solver rows then
+ * the task rows; columns: the free velocities, as the solver orders them), found once
+ * from the chain's structure (pm_pin.core.blocks): A[row[i]][col[j]] is structurally zero
+ * where j lies in a later block than i, so det A = sign * prod det(diagonal blocks) and a
+ * step solves block by block. The solvers check it at each factorisation (an entry off
+ * the block-lower part that is not zero: the dense path runs). */
+typedef struct pmc_blocks {
+    int task_joint;         /* IK: the task's joint it was found for; FK: -1           */
+    int task_kind;          /* IK: its enum pmc_task_kind; FK: 0                       */
+    int n;                  /* size of the square system                               */
+    int nblocks;
+    int sign;               /* sign of the two permutations: +1 or -1                  */
+    const int *row;         /* [n] row of A at position i                              */
+    const int *col;         /* [n] column of A at position j                           */
+    const int *start;       /* [nblocks + 1]: block k is positions start[k]..start[k+1]-1 */
+} pmc_blocks;
 
 /* The model: a tree, its closures and its actuated joints (arrays owned by the caller). */
 typedef struct pmc_model {
@@ -104,6 +122,8 @@ typedef struct pmc_model {
     const int *actuated_joint;  /* [nactuated]: joint ids, one DOF each            */
     int npassive;
     const int *passive_v;   /* [npassive]: velocity indices not actuated, increasing */
+    const pmc_blocks *ik_blocks; /* NULL, or the IK system's block plan (for its task) */
+    const pmc_blocks *fk_blocks; /* NULL, or the FK (passive) system's block plan       */
 } pmc_model;
 
 /* A task of the IK: frame f (on `joint`, at `frame` in it) at a target. */
@@ -185,5 +205,19 @@ PMC_API int pmc_fk_batch(const pmc_model *m, int n, const double *qa, const doub
 PMC_API int pmc_ik_batch(const pmc_model *m, int n, const pmc_task *tasks, const double *guess,
                          int guess_stride, int path, const pmc_options *opt, double *work,
                          int *iwork, double *q, pmc_report *reps);
+
+/* The block-triangular step (pmc_blocks.c). pmc_blocks_factor: F (n x n) = the system A
+ * permuted, each diagonal block LU-factored with partial pivoting inside it; *sign: the
+ * sign of det A. A's entry (i, j) is G[rows[i] * ldg + cols[j]] (rows / cols NULL: i / j;
+ * the solver passes its Jacobian, solver rows and free velocities). Returns 0, or 1 (F
+ * unusable: run the dense LU) when an entry above the diagonal blocks is not zero, an
+ * entry is not finite, or a pivot is not above rtol * max|A_ij|. cidx: n ints of scratch.
+ * pmc_blocks_solve: x (n, in A's column order) with A x = b (n, in A's row order); tmp:
+ * n doubles. */
+PMC_API int pmc_blocks_factor(const pmc_blocks *b, const double *G, int ldg, const int *rows,
+                              const int *cols, double *F, int *piv, int *sign, double rtol,
+                              int *cidx);
+PMC_API void pmc_blocks_solve(const pmc_blocks *b, const double *F, const int *piv,
+                              const double *rhs, double *x, double *tmp);
 
 #endif /* PMC_H */

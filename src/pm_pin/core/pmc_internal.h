@@ -26,6 +26,10 @@ void pmc_closure_rows(const pmc_model *m, const double *oMi, const double *Jw, d
 int pmc_task_rows(const pmc_model *m, const pmc_task *t, const double *oMi, const double *Jw,
                   double *e, double *J);
 
+/* A block plan (NULL: none) fits the model's IK (fk = 0) or FK (fk = 1) system: 0 or
+ * PMC_MODEL_BAD_BLOCKS (pmc_blocks.c). */
+int pmc_blocks_check(const pmc_model *m, const pmc_blocks *b, int fk);
+
 /* The workspace layout (offsets in doubles / ints), shared by every entry point:
  * oMi (12 nj), Jw (6 nv), D (6 nv) come first (pmc_residual uses only those). */
 typedef struct pmc_layout {

@@ -8,7 +8,7 @@
 
 #define PMC_PI 3.14159265358979323846
 
-int pmc_abi_version(void) { return 2; }
+int pmc_abi_version(void) { return 3; }
 
 size_t pmc_sizeof_model(void) { return sizeof(pmc_model); }
 
@@ -104,6 +104,8 @@ int pmc_check(const pmc_model *m)
         if (m->passive_v[p] < 0 || m->passive_v[p] >= m->nv ||
             (p > 0 && m->passive_v[p] <= m->passive_v[p - 1]))
             return PMC_MODEL_BAD_ACTUATED;
+    if (pmc_blocks_check(m, m->ik_blocks, 0) || pmc_blocks_check(m, m->fk_blocks, 1))
+        return PMC_MODEL_BAD_BLOCKS;
     return PMC_MODEL_OK;
 }
 

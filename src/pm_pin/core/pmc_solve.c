@@ -40,7 +40,7 @@
 
 /* step operators: LU of A, of A^T A or of A A^T; where those are singular, pivoted
  * Choleskys of both A^T A and A A^T (OP_LS: x = A^+ b, see op_step) */
-enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_LS };
+enum { OP_SQUARE, OP_TALL, OP_WIDE, OP_LS, OP_BLOCKS }; /* OP_BLOCKS: pmc_blocks.c */
 
 typedef struct ws {
     const pmc_model *m;
@@ -49,6 +49,7 @@ typedef struct ws {
     int *piv, *piv2, *freev, *sel;
     int nfree, nsel, ntask, op, rank, rank2;
     const pmc_task *task;
+    const pmc_blocks *blk; /* the system's block plan, or NULL (setup_rows) */
 } ws;
 
 static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
@@ -82,6 +83,7 @@ static void carve(ws *w, const pmc_model *m, double *work, int *iwork)
     w->sel = iwork + L.sel;
     w->task = NULL;
     w->ntask = 0;
+    w->blk = NULL;
 }
 
 static int task_nrows(const pmc_task *t)
@@ -198,10 +200,18 @@ static void gram_into(ws *w, int tall, double lam, double *F)
 
 static void gram(ws *w, int tall, double lam) { gram_into(w, tall, lam, w->F); }
 
-/* Factor the step operator of A; returns the sign of det A when square (else 0). */
+/* Gather A (where a block plan does not take the system from G directly) and factor its
+ * step operator; returns the sign of det A when square (else 0). */
 static int factor(ws *w)
 {
     int m = w->nsel, n = w->nfree, sign = 0;
+    if (m == n && w->blk &&
+        !pmc_blocks_factor(w->blk, w->G, w->m->nv, w->sel, w->freev, w->F, w->piv, &sign,
+                           PMC_LU_RTOL, w->piv2)) {
+        w->op = OP_BLOCKS; /* A is not gathered: only OP_BLOCKS's solve runs on F */
+        return sign;
+    }
+    gather(w);
     if (m == n) {
         memcpy(w->F, w->A, (size_t)n * n * sizeof(double));
         w->op = pmc_lu_factor(n, w->F, w->piv, &sign, PMC_LU_RTOL, w->piv2, 0) ? OP_LS
@@ -260,6 +270,9 @@ static int op_step(ws *w, const double *c, double *dq)
                 s += w->A[i * n + j] * w->b[i];
             w->x[j] = s;
         }
+        break;
+    case OP_BLOCKS:
+        pmc_blocks_solve(w->blk, w->F, w->piv, w->b, w->x, w->pw);
         break;
     default: /* OP_LS. A basic least-squares solution x_b (A^T A x_b = A^T b on the
               * pivots of A^T A), then the least-norm solution of A x = A x_b:
@@ -331,7 +344,6 @@ static int damped_step(ws *w, const double *c, double lam, double *dq)
 static int mode_at(ws *w, const double *q, int fwd)
 {
     eval_fwd(w, q, w->ctry, 1, fwd);
-    gather(w);
     return factor(w);
 }
 
@@ -361,7 +373,6 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int hav
     else
         n2 = eval(w, q, w->c, !have_op);
     if (!have_op) { /* the Jacobian came with c: the operator of q */
-        gather(w);
         factor(w);
         have_op = fresh = g_here = 1;
     }
@@ -384,7 +395,6 @@ static int newton(ws *w, double *q, double tol, int max_iter, int given, int hav
                     eval_fwd(w, q, w->c, 1, stale);
                     stale = 0;
                 }
-                gather(w);
                 factor(w);
                 have_op = fresh = g_here = 1;
             }
@@ -483,6 +493,10 @@ static void setup_rows(ws *w, const pmc_task *task, int fk)
         for (int k = 0; k < m->nv; ++k)
             w->freev[k] = k;
     }
+    /* the block plan where it was found for this system (pmc_check sized it) */
+    const pmc_blocks *b = fk ? m->fk_blocks : m->ik_blocks;
+    w->blk = b && (fk || (b->task_joint == task->joint && b->task_kind == task->kind)) ? b
+                                                                                      : NULL;
 }
 
 /* FK along the straight actuated path from the guess's values to qa, tracked (chains
@@ -509,7 +523,6 @@ static int fk_track(ws *w, const double *qa, const pmc_options *opt, double *q,
             w->qav[a] = last ? qa[a] : w->qa0[a] + (qa[a] - w->qa0[a]) * tn;
         /* the operator of the passive block at q (least norm where wide) */
         eval(w, q, w->c, 1);
-        gather(w);
         factor(w);
         get_actuated(m, q, w->qad);
         for (int a = 0; a < na; ++a)
