@@ -178,8 +178,11 @@ def test_delta_harness_matches_lineardeltakins(tmp_path: Path) -> None:
 COMP = "pmpinmtest"
 
 
-def _run_linuxcnc(folder: Path, n_joints: int, mdi: list[str], comp: bool) -> dict[str, Any]:
-    """One headless LinuxCNC run of ``folder/COMP.ini`` with our driver; its result."""
+def _run_linuxcnc(
+    folder: Path, n_joints: int, mdi: list[str], comp: bool, timeout_s: float = 30.0
+) -> dict[str, Any]:
+    """One headless LinuxCNC run of ``folder/COMP.ini`` with our driver (``timeout_s``: its
+    wait for any one step [s]); its result."""
     missing = lh.linuxcnc_missing()
     if missing:
         lh.skip_or_fail(missing)
@@ -187,7 +190,9 @@ def _run_linuxcnc(folder: Path, n_joints: int, mdi: list[str], comp: bool) -> di
     display = folder / "display.sh"
     display.write_text(f'#!/bin/sh\nexec /usr/bin/python3 -P "{driver}"\n')
     display.chmod(0o755)
-    (folder / "plan.json").write_text(json.dumps({"timeout_s": 30, "joints": n_joints, "mdi": mdi}))
+    (folder / "plan.json").write_text(
+        json.dumps({"timeout_s": timeout_s, "joints": n_joints, "mdi": mdi})
+    )
     installed = lh.MODULES / f"{COMP}.so"
     with lh.exclusive(), lh.rtapi_user() as user:
         if os.path.exists(lh.GLOBAL_LOCK):
@@ -497,11 +502,14 @@ def _export_cli(path: Path, folder: Path, loop_back: bool) -> list[str]:
     return g0[:-1] + g1 + g0[-1:]
 
 
-def _check_moves(result: dict[str, Any], mdi: list[str], oracle: Any, home: np.ndarray) -> float:
+def _check_moves(
+    result: dict[str, Any], mdi: list[str], oracle: Any, home: np.ndarray, spread: float = 10.0
+) -> float:
     """Every move's joint commands against the oracle to 1e-6 [mm or deg]: LinuxCNC's joint
     positions, and HAL's joint.N.motor-pos-cmd, which homing offset to read 0 at home (the
-    feedback reads 0 at start-up) so the oracle's change from ``home`` [task units]; the
-    largest difference."""
+    feedback reads 0 at start-up) so the oracle's change from ``home`` [task units]; every
+    joint's commands over the program spread more than ``spread``; the largest
+    difference."""
     assert result["errors"] == [], result["errors"]
     assert len(result["moves"]) == len(mdi)
     at_home = oracle(*home)
@@ -512,8 +520,8 @@ def _check_moves(result: dict[str, Any], mdi: list[str], oracle: Any, home: np.n
         motor = np.asarray(move["motor_pos_cmd"])
         np.testing.assert_allclose(motor, want - at_home, atol=1e-6, rtol=0, err_msg=line)
         worst = max(worst, float(np.max(np.abs(motor - (want - at_home)))))
-    spread = np.ptp([mv["motor_pos_cmd"] for mv in result["moves"]], axis=0)
-    assert np.all(spread > 10.0)  # the program moves every joint
+    moved = np.ptp([mv["motor_pos_cmd"] for mv in result["moves"]], axis=0)
+    assert np.all(moved > spread), moved  # the program moves every joint
     return worst
 
 
@@ -562,6 +570,24 @@ def test_paper_machine_in_linuxcnc_matches_the_closed_form(tmp_path: Path) -> No
         np.testing.assert_allclose(move["task_cmd"][3:6], _target(move["mdi"]), atol=1e-9,
                                    rtol=0)  # fmt: skip
     print(f"psus_paper: largest |cmd - closed form| {worst:.3g} mm")
+
+
+@pytest.mark.integration
+def test_a_move_longer_than_the_drivers_wait_is_recorded_at_its_end(tmp_path: Path) -> None:
+    """The driver records a move's joint commands once motion is idle and in position, not
+    when ``wait_complete`` gives up: a G1 of the paper's machine that takes about 1.8 times
+    the driver's wait (its end read by the test right after) still records the closed-form
+    IK of its end point. (``wait_complete`` returns -1 after its timeout, mid-move; the
+    in-position wait then gives the move as long again.)"""
+    mdi = _export_cli(PAPER, tmp_path, loop_back=True)
+    wait_s = 5.0
+    start, end = _target(mdi[0]), _target(mdi[1])  # home, then a pose inside the box
+    span = float(np.linalg.norm(end - start))  # [deg]: the A B C path of one G1
+    feed = span * 60.0 / (1.8 * wait_s)  # [deg/min]: the move takes 1.8 wait_s
+    slow = mdi[1].replace("G0 ", "G1 ", 1) + f" F{feed:.4f}"
+    result = _run_linuxcnc(tmp_path, 3, [slow, mdi[0]], comp=True, timeout_s=wait_s)
+    home = Machine.load(PAPER).home_task * 180 / math.pi
+    _check_moves(result, [slow, mdi[0]], lambda *abc: _paper_ik(np.array(abc)), home, 1.0)
 
 
 def _ini_values(text: str, section: str) -> dict[str, str]:

@@ -55,6 +55,7 @@ MODULES = {
     "study": 58,
     "machine/file": 40,
     "export/linuxcnc_machine": 22,
+    "core/blocks": 18,
 }
 
 
