@@ -23,6 +23,8 @@ whole same-pose call.
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -57,33 +59,44 @@ def main(argv: list[str] | None = None) -> int:
         pose["XYZABC".index(letter)] = home[k] + (5.0 if letter in "XYZ" else 2.0)
     line = f"t {args.calls} " + " ".join(repr(float(x)) for x in pose) + "\n"
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        for fname, text in lm.core_sources().items():
-            (d / fname).write_text(text)
-        (d / "pmm_model.h").write_text(lm.model_header(m, name))
-        (d / "pmm_kins.c").write_text(lm.kins_source())
-        (d / "h.c").write_text(lm.harness_source(name))
+        header = lm.model_header(m, name)
+        # the same component with the dense LU throughout (no block plans): the baseline
+        dense = re.sub(r"\.(ik|fk)_blocks = &pmm_(ik|fk)_blocks", r".\1_blocks = NULL", header)
+        print(f"load average {os.getloadavg()[0]:.1f}; block plans: {header.count('pmc_blocks ')}")
+        dirs = {"blocks": Path(tmp) / "blocks", "dense LU": Path(tmp) / "dense"}
+        for what, d in dirs.items():
+            d.mkdir()
+            for fname, text in lm.core_sources().items():
+                (d / fname).write_text(text)
+            (d / "pmm_model.h").write_text(header if what == "blocks" else dense)
+            (d / "pmm_kins.c").write_text(lm.kins_source())
+            (d / "h.c").write_text(lm.harness_source(name))
         for opt in ("-O2", "-Os"):
-            exe = d / f"h{opt}"
-            subprocess.run(
-                ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", opt, "-o", str(exe), "h.c", "-lm"],
-                cwd=d,
-                check=True,
-            )
-            rows = []
-            for _ in range(args.repeats):
-                out = subprocess.run([str(exe)], input=line, capture_output=True, text=True)
-                f = out.stdout.split()
-                if int(f[0]) != 0:
-                    print(f"a call failed: {out.stdout}")
-                    return 1
-                rows.append([float(x) for x in f[1:5]])
-            ik, fk, tree, moving = np.median(rows, axis=0)
-            print(
-                f"{m.name} {opt}: IK {ik:.2f} us, warm FK {fk:.2f} us per call, IK on a moving "
-                f"pose {moving:.2f} us (floor: tree FK {tree:.2f} us; CPU time, median of "
-                f"{args.repeats})"
-            )
+            exes = {}
+            for what, d in dirs.items():
+                exes[what] = d / f"h{opt}"
+                subprocess.run(
+                    ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", opt, "-o", str(exes[what]),
+                     "h.c", "-lm"],
+                    cwd=d,
+                    check=True,
+                )  # fmt: skip
+            rows: dict[str, list[list[float]]] = {w: [] for w in exes}
+            for _ in range(args.repeats):  # interleaved: both see the same load
+                for what, exe in exes.items():
+                    out = subprocess.run([str(exe)], input=line, capture_output=True, text=True)
+                    f = out.stdout.split()
+                    if int(f[0]) != 0:
+                        print(f"a call failed: {out.stdout}")
+                        return 1
+                    rows[what].append([float(x) for x in f[1:5]])
+            for what in exes:
+                ik, fk, tree, moving = np.median(rows[what], axis=0)
+                print(
+                    f"{m.name} {opt} {what}: IK {ik:.2f} us, warm FK {fk:.2f} us per call, IK "
+                    f"on a moving pose {moving:.2f} us (floor: tree FK {tree:.2f} us; CPU "
+                    f"time, median of {args.repeats})"
+                )
     task = home / tu + np.where([k in "XYZ" for k in m.task], 5e-3, np.radians(2.0))
     q = m.ik_q(task)
     qa = m.from_joint(m.cm.actuated(q))

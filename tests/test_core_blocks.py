@@ -31,10 +31,32 @@ ROOT = Path(__file__).resolve().parents[1]
 MACHINES = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "machines").glob("*/*.toml"))
 
 
-def _lib():
-    from pm_pin.core._lib import library
+_BUILT: dict[str, object] = {}
 
-    lib = library()
+
+def _lib():
+    """pmc_blocks.c as shipped beside the imported package, compiled here on its own
+    (plain C99, a shared library): what this file tests is that source, not a build of
+    it."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    if "lib" in _BUILT:
+        return _BUILT["lib"]
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    import pm_pin.core
+
+    src = Path(pm_pin.core.__file__).parent  # the package imported (its sources beside it)
+    out = Path(tempfile.mkdtemp(prefix="pm_pin-blocks-")) / "libpmc_blocks.so"
+    subprocess.run(
+        [cc, "-std=c99", "-O2", "-fPIC", "-shared", f"-I{src}", str(src / "pmc_blocks.c"),
+         "-lm", "-o", str(out)],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    lib = ctypes.CDLL(str(out))
     lib.pmc_blocks_factor.restype = ctypes.c_int
     lib.pmc_blocks_factor.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
                                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
@@ -42,6 +64,7 @@ def _lib():
                                       ctypes.c_void_p]  # fmt: skip
     lib.pmc_blocks_solve.restype = None
     lib.pmc_blocks_solve.argtypes = [ctypes.c_void_p] * 6
+    _BUILT["lib"] = lib
     return lib
 
 
@@ -117,6 +140,11 @@ def test_a_hand_built_block_triangular_matrix_gives_its_determinant_sign_and_sol
     A2 = A.copy()
     A2[ROW[2], COL[2]] = -4.0
     assert _factor(HAND_PLAN, A2)[:2] == (0, -1)
+    # an odd size (where counting the positive pivots instead of the negative ones would
+    # flip the sign): the first two blocks alone, det = (-5)(4) = -20
+    three = BlockPlan(np.arange(3, dtype=np.int32), np.arange(3, dtype=np.int32),
+                      np.array([0, 2, 3], np.int32), 1, -1, 0)  # fmt: skip
+    assert _factor(three, A_BLOCKED[:3, :3])[:2] == (0, -1)
 
 
 def test_a_matrix_off_its_plan_or_singular_in_a_block_goes_to_the_dense_lu() -> None:
@@ -357,13 +385,18 @@ def test_the_model_check_refuses_a_plan_that_does_not_fit() -> None:
         "joint out of range": plan(j=len(cc.arrays.parent)),
         "joint -1": plan(j=-1),
     }  # fmt: skip
+    plain = _lib().pmc_blocks_check  # the shipped source's check, compiled here
+    plain.restype, plain.argtypes = ctypes.c_int, [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     for why, p in bad.items():
         held = _c_blocks(p)  # the struct and the arrays it points into
         cc._m.ik_blocks = ctypes.addressof(held[0])
         assert check(cc._mp) == 8, why
+        assert plain(cc._mp, ctypes.addressof(held[0]), 0) == 8, why
     held = _c_blocks(good)
     cc._m.ik_blocks = ctypes.addressof(held[0])
     assert check(cc._mp) == 0
+    assert plain(cc._mp, ctypes.addressof(held[0]), 0) == 0
+    assert plain(cc._mp, ctypes.addressof(held[0]), 1) == 8  # not an FK plan
     # an IK plan given as the FK one: refused (FK plans carry joint -1, kind 0)
     cc._m.fk_blocks = ctypes.addressof(held[0])
     assert check(cc._mp) == 8
