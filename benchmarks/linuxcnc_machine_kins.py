@@ -5,17 +5,23 @@ Builds the host harness of :func:`pm_pin.export.linuxcnc_machine.harness_source`
 component's own C: the core, the generated model header, pmm_kins.c) with gcc -O2 and
 -Os (LinuxCNC builds modules with -Os), and prints per call, CPU time (fair on a loaded
 host), the median of repeated runs: IK warm and FK warm (each call at the same pose,
-from its own last solution: the IK's working mode at the guess, one Jacobian and one
-LU, then the converged check; the second mode check is skipped because the solution is
-the guess bit for bit), IK on a moving pose (a triangle wave of 0.01 mm or deg steps:
+from its own last solution: the IK's working mode at the guess, one Jacobian and its
+factorisation, then the converged check; the second mode check is skipped as the
+solution is the guess bit for bit), IK on a moving pose (a triangle wave of 0.01 mm or deg steps:
 Newton steps and the mode check at the solution as well), and in the same run the
 floor, the bare tree FK (pmc_forward) of the same model; then the Python chain
 engine's Machine.ik / fk per call beside it.
 
-Figures on the hexapod (2 shared cores, load ~5): -O2 IK 2.56 us, warm FK 2.87 us,
-moving IK 8.5 us, tree FK 0.57 us; -Os IK 2.85, FK 2.99, moving IK 9.3 us. The IK
-target of 2 us is not met: one mode check (Jacobian and a 21 x 21 LU, 2.7 us) is the
-whole same-pose call.
+The same harness is built a second time with the block plans taken out of the model
+header (the dense LU throughout), and the two run interleaved, so the comparison sees
+one load.
+
+Figures on the hexapod (2 shared cores, load average 8.6, floor 0.79 us): -O2 IK 2.60 us
+(dense LU 3.56), moving IK 8.75 us (dense 11.8), warm FK 4.0 us (no plan: unchanged);
+-Os IK 2.90 us (dense 4.02), moving IK 9.6 us (dense 13.4). The IK system is 6 x 6 plus
+five 3 x 3 blocks (pm_pin.core.blocks). On the earlier, faster host state (floor
+0.57 us, dense IK 2.56 us) that is 1.9 us: the 2 us IK target holds relative to the
+floor; measured under this load it is 2.6 us.
 
     python benchmarks/linuxcnc_machine_kins.py [--machine machines/hexapod/hexapod.toml]
 """
