@@ -5,10 +5,23 @@ Builds the host harness of :func:`pm_pin.export.linuxcnc_machine.harness_source`
 component's own C: the core, the generated model header, pmm_kins.c) with gcc -O2 and
 -Os (LinuxCNC builds modules with -Os), and prints per call, CPU time (fair on a loaded
 host), the median of repeated runs: IK warm and FK warm (each call at the same pose,
-from its own last solution: the converged check plus both working-mode checks), and in
-the same run the floor,
-the bare tree FK (pmc_forward) of the same model; then the Python chain engine's
-Machine.ik / fk per call beside it.
+from its own last solution: the IK's working mode at the guess, one Jacobian and its
+factorisation, then the converged check; the second mode check is skipped as the
+solution is the guess bit for bit), IK on a moving pose (a triangle wave of 0.01 mm or deg steps:
+Newton steps and the mode check at the solution as well), and in the same run the
+floor, the bare tree FK (pmc_forward) of the same model; then the Python chain
+engine's Machine.ik / fk per call beside it.
+
+The same harness is built a second time with the block plans taken out of the model
+header (the dense LU throughout), and the two run interleaved, so the comparison sees
+one load.
+
+Figures on the hexapod (2 shared cores, load average 8.6, floor 0.79 us): -O2 IK 2.60 us
+(dense LU 3.56), moving IK 8.75 us (dense 11.8), warm FK 4.0 us (no plan: unchanged);
+-Os IK 2.90 us (dense 4.02), moving IK 9.6 us (dense 13.4). The IK system is 6 x 6 plus
+five 3 x 3 blocks (pm_pin.core.blocks). On the earlier, faster host state (floor
+0.57 us, dense IK 2.56 us) that is 1.9 us: the 2 us IK target holds relative to the
+floor; measured under this load it is 2.6 us.
 
     python benchmarks/linuxcnc_machine_kins.py [--machine machines/hexapod/hexapod.toml]
 """
@@ -16,6 +29,8 @@ Machine.ik / fk per call beside it.
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -50,32 +65,44 @@ def main(argv: list[str] | None = None) -> int:
         pose["XYZABC".index(letter)] = home[k] + (5.0 if letter in "XYZ" else 2.0)
     line = f"t {args.calls} " + " ".join(repr(float(x)) for x in pose) + "\n"
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        for fname, text in lm.core_sources().items():
-            (d / fname).write_text(text)
-        (d / "pmm_model.h").write_text(lm.model_header(m, name))
-        (d / "pmm_kins.c").write_text(lm.kins_source())
-        (d / "h.c").write_text(lm.harness_source(name))
+        header = lm.model_header(m, name)
+        # the same component with the dense LU throughout (no block plans): the baseline
+        dense = re.sub(r"\.(ik|fk)_blocks = &pmm_(ik|fk)_blocks", r".\1_blocks = NULL", header)
+        print(f"load average {os.getloadavg()[0]:.1f}; block plans: {header.count('pmc_blocks ')}")
+        dirs = {"blocks": Path(tmp) / "blocks", "dense LU": Path(tmp) / "dense"}
+        for what, d in dirs.items():
+            d.mkdir()
+            for fname, text in lm.core_sources().items():
+                (d / fname).write_text(text)
+            (d / "pmm_model.h").write_text(header if what == "blocks" else dense)
+            (d / "pmm_kins.c").write_text(lm.kins_source())
+            (d / "h.c").write_text(lm.harness_source(name))
         for opt in ("-O2", "-Os"):
-            exe = d / f"h{opt}"
-            subprocess.run(
-                ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", opt, "-o", str(exe), "h.c", "-lm"],
-                cwd=d,
-                check=True,
-            )
-            rows = []
-            for _ in range(args.repeats):
-                out = subprocess.run([str(exe)], input=line, capture_output=True, text=True)
-                f = out.stdout.split()
-                if int(f[0]) != 0:
-                    print(f"a call failed: {out.stdout}")
-                    return 1
-                rows.append([float(x) for x in f[1:4]])
-            ik, fk, tree = np.median(rows, axis=0)
-            print(
-                f"{m.name} {opt}: IK {ik:.2f} us, warm FK {fk:.2f} us per call "
-                f"(floor: tree FK {tree:.2f} us; CPU time, median of {args.repeats})"
-            )
+            exes = {}
+            for what, d in dirs.items():
+                exes[what] = d / f"h{opt}"
+                subprocess.run(
+                    ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", opt, "-o", str(exes[what]),
+                     "h.c", "-lm"],
+                    cwd=d,
+                    check=True,
+                )  # fmt: skip
+            rows: dict[str, list[list[float]]] = {w: [] for w in exes}
+            for _ in range(args.repeats):  # interleaved: both see the same load
+                for what, exe in exes.items():
+                    out = subprocess.run([str(exe)], input=line, capture_output=True, text=True)
+                    f = out.stdout.split()
+                    if int(f[0]) != 0:
+                        print(f"a call failed: {out.stdout}")
+                        return 1
+                    rows[what].append([float(x) for x in f[1:5]])
+            for what in exes:
+                ik, fk, tree, moving = np.median(rows[what], axis=0)
+                print(
+                    f"{m.name} {opt} {what}: IK {ik:.2f} us, warm FK {fk:.2f} us per call, IK "
+                    f"on a moving pose {moving:.2f} us (floor: tree FK {tree:.2f} us; CPU "
+                    f"time, median of {args.repeats})"
+                )
     task = home / tu + np.where([k in "XYZ" for k in m.task], 5e-3, np.radians(2.0))
     q = m.ik_q(task)
     qa = m.from_joint(m.cm.actuated(q))

@@ -70,6 +70,8 @@ MODULES = {
     "drive/axis_sizing": 17,
     "planning/limits/rail_friction": 10,
     "planning/paper_plan": 12,
+    "export/linuxcnc_machine": 22,
+    "core/blocks": 18,
 }
 
 
