@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pm_pin.core._lib import library, module, reason
-from pm_pin.core.blocks import BlockPlan, block_plan
+from pm_pin.core.blocks import TASK_ROWS, BlockPlan, block_plan
 from pm_pin.core.export import CoreArrays
 from pm_pin.errors import ConvergenceError, InvalidArgument
 from pm_pin.validate import ROTATION_TOL
@@ -239,8 +239,6 @@ class CoreChain:
         # block plans (pmc_blocks) and the arrays they point into, kept alive here
         self._plans: dict[tuple[int, int] | None, tuple[_Blocks, tuple[np.ndarray, ...]] | None]
         self._plans = {}
-        if self.blocks:
-            self._m.fk_blocks = self._plan_address(None)
         if _TASK_DTYPE.itemsize != ctypes.sizeof(_Task) or _REPORT_DTYPE.itemsize != ctypes.sizeof(
             _Report
         ):
@@ -251,6 +249,11 @@ class CoreChain:
         err = self._fn["pmc_check"](self._mp)
         if err:
             raise InvalidArgument("model", f"the compiled core refused it: {_MODEL_ERRORS[err]}")
+        if self.blocks:  # the FK plan of a model the core has checked (then checked with it)
+            self._m.fk_blocks = self._plan_address(None)
+            err = self._fn["pmc_check"](self._mp)
+            if err:
+                raise InvalidArgument("model", f"its FK block plan: {_MODEL_ERRORS[err]}")
         self._work = np.zeros(int(self._fn["pmc_work_doubles"](self._mp)))
         self._iwork = np.zeros(int(self._fn["pmc_work_ints"](self._mp)), dtype=np.int32)
         self._wp, self._iwp = _ptr(self._work), _ptr(self._iwork)
@@ -284,6 +287,10 @@ class CoreChain:
         the FK system (None); None where the system does not split or plans are off."""
         if not self.blocks:
             return None
+        if task is not None and not (
+            0 <= task[0] < len(self.arrays.parent) and task[1] in TASK_ROWS
+        ):
+            return None  # no plan: the core refuses the task itself, naming what is wrong
         if task not in self._plans:
             plan = block_plan(self.arrays, task)
             self._plans[task] = None if plan is None else _c_blocks(plan)
