@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from pm_pin.core.chain import singular_values
 from pm_pin.errors import InvalidArgument
 from pm_pin.machine.engines import ChainEngine
 from pm_pin.machine.model import Machine
@@ -162,3 +163,68 @@ def test_c_entry_refuses_bad_indices_itself() -> None:
     q[0, 0] = np.nan  # counted as not solved (the return value), rows NaN
     err, A = call([0], [0])
     assert err == 1 and np.all(np.isnan(A))
+
+
+# ------------------------------------------------------------- singular values (Jacobi)
+def _orthogonal(rng: np.random.Generator, n: int) -> np.ndarray:
+    q, r = np.linalg.qr(rng.standard_normal((n, n)))
+    return q * np.sign(np.diag(r))
+
+
+@pytest.mark.parametrize("shape", [(15, 15), (12, 12), (3, 3), (3, 2), (2, 5), (15, 6), (1, 4)])
+def test_singular_values_equal_numpys_on_random_matrices(shape: tuple[int, int]) -> None:
+    rng = np.random.default_rng(sum(shape))
+    A = rng.standard_normal((40, *shape))
+    A[::3] *= np.logspace(-3, 3, shape[1])  # graded columns too
+    sv = singular_values(A)
+    ref = np.linalg.svd(A, compute_uv=False)  # bidiagonalisation: an independent method
+    assert sv.shape == ref.shape
+    assert np.all(np.diff(sv, axis=1) <= 0.0)  # descending
+    assert np.all(np.abs(sv - ref) <= 1e-14 * ref[:, :1])  # numpy's own error: eps * max
+    well = ref[:, 0] <= 100.0 * ref[:, -1]  # well conditioned: every value to 1e-13 relative
+    assert well.sum() >= 5
+    np.testing.assert_allclose(sv[well], ref[well], rtol=1e-13)
+
+
+def test_singular_values_by_hand() -> None:
+    d = np.array([3.0, 2.0, 5e-13, 0.25])
+    c, s = np.cos(0.7), np.sin(0.7)
+    Q = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+    Q = Q @ np.array([[1, 0, 0, 0], [0, c, 0, -s], [0, 0, 1, 0], [0, s, 0, c]])
+    A = np.stack([np.diag(d), Q @ np.diag(d), np.diag(d) @ Q.T])
+    sv = singular_values(A)
+    want = np.sort(d)[::-1]
+    # columns that are orthogonal (diag, Q diag): every value to a few eps relative,
+    # 5e-13 included (an error of eps * sigma_max would be 1e-3 of it)
+    np.testing.assert_allclose(sv[:2], np.broadcast_to(want, (2, 4)), rtol=8e-16)
+    np.testing.assert_allclose(sv[2, :3], want[:3], rtol=1e-15)
+    np.testing.assert_allclose(sv[2, 3], want[3], atol=1e-15 * 3)
+    assert singular_values(np.zeros((2, 3, 3))).tolist() == [[0.0] * 3] * 2
+
+
+def test_singular_values_at_cond_1e8_and_rank_deficient() -> None:
+    rng = np.random.default_rng(7)
+    want = np.logspace(0, -8, 15)
+    A = np.stack([_orthogonal(rng, 15) @ np.diag(want) @ _orthogonal(rng, 15) for _ in range(8)])
+    sv = singular_values(A)
+    ref = np.linalg.svd(A, compute_uv=False)
+    # building A rounds by ~eps * sigma_max: the values are known to ~1e-16 absolute
+    np.testing.assert_allclose(sv, np.broadcast_to(want, sv.shape), rtol=0, atol=2e-15)
+    np.testing.assert_allclose(sv, ref, rtol=0, atol=2e-15)
+    np.testing.assert_allclose(sv[:, 0] / sv[:, -1], 1e8, rtol=3e-7)
+    # a repeated column: cond inf by the engine's rule, as numpy's values give it
+    B = rng.standard_normal((5, 15, 15))
+    B[:, :, 4] = B[:, :, 9]
+    for vals in (singular_values(B), np.linalg.svd(B, compute_uv=False)):
+        assert np.all(vals[:, -1] <= 1e-14 * vals[:, 0])
+    assert np.all(singular_values(B)[:, -2] > 1e-3)
+
+
+def test_singular_values_nan_rows_and_bad_shapes() -> None:
+    A = np.stack([np.eye(3), np.full((3, 3), np.nan), 2.0 * np.eye(3)])
+    A[1, 0, 0] = 1.0
+    sv = singular_values(A)
+    assert np.isnan(sv[1]).all() and sv[0].tolist() == [1.0] * 3 and sv[2].tolist() == [2.0] * 3
+    assert singular_values(np.zeros((0, 4, 2))).shape == (0, 2)
+    with pytest.raises(InvalidArgument, match="A"):
+        singular_values(np.eye(3))

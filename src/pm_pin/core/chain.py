@@ -120,6 +120,7 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
         [_int, _int, _vp, _int, _vp, _vp, _int, _vp, _int, _vp, _vp, _vp, _vp, _vp, _vp, _vp],
     ),
     "pmc_system_batch": (_int, [_vp, _int, _vp, _int, _vp, _int, _vp, _int, _vp, _vp, _vp, _vp]),
+    "pmc_singular_values": (_int, [_int, _int, _int, _vp, _vp, _vp]),
 }
 
 
@@ -855,6 +856,35 @@ def square_measures(
         _ptr(work), _ptr(iwork), _ptr(s1), _ptr(P), _ptr(s2), _ptr(X),
     )  # fmt: skip
     return s1.astype(np.int8), P, s2.astype(np.int8), X
+
+
+def singular_values(A: ArrayLike) -> FloatArray:
+    """The singular values of N matrices A (N, r, c), each's min(r, c) in descending
+    order (N, min(r, c)), in one compiled call: one-sided Jacobi (Hestenes), which keeps
+    each value's error a few eps relative to that value wherever the matrix's
+    ill-conditioning comes from the scaling of its columns, where numpy's SVD
+    (bidiagonalisation) errs by ~eps times the largest value on every value. NaN for a
+    matrix with a non-finite entry.
+
+    Raises:
+        InvalidArgument: A not (N, r, c).
+        RuntimeError: the compiled core is unavailable or predates this call, or a
+            matrix's Jacobi sweeps did not converge (a bug).
+    """
+    lib = library()
+    fn = None if lib is None else _bind(lib).get("pmc_singular_values")
+    if fn is None:
+        raise RuntimeError("the compiled core has no pmc_singular_values: rebuild pm_pin")
+    M = np.ascontiguousarray(A, dtype=float)
+    if M.ndim != 3:
+        raise InvalidArgument("A", f"must be (N, r, c), got shape {M.shape}")
+    n, r, c = M.shape
+    sv = np.empty((n, min(r, c)))
+    work = np.empty(max(r * c + min(r, c) ** 2, 1))
+    bad = fn(n, r, c, _ptr(M), _ptr(work), _ptr(sv))
+    if bad:
+        raise RuntimeError(f"the Jacobi sweeps of {bad} matrices did not converge")
+    return sv
 
 
 def _se3_row(M: Any) -> FloatArray:

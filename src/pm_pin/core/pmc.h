@@ -215,4 +215,10 @@ PMC_API int pmc_square_measures(int n, int k, const double *A, int np, const int
                                 const int *ecol, double *work, int *iwork, int *s1,
                                 double *P, int *s2, double *X);
 
+/* The singular values of n matrices (n x r x c, row-major), descending, min(r, c) each,
+ * by one-sided Jacobi (relative accuracy; see pmc_grid.c). work: r * c doubles. Returns
+ * the number of matrices whose sweeps did not converge. */
+PMC_API int pmc_singular_values(int n, int r, int c, const double *A, double *work,
+                                double *sv);
+
 #endif /* PMC_H */

@@ -96,3 +96,160 @@ PMC_API int pmc_square_measures(int n, int k, const double *A, int np, const int
     }
     return singular;
 }
+
+/* x . y over len entries, four partial sums (shorter dependency chains). */
+static double dot4(int len, const double *x, const double *y)
+{
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int i = 0;
+    for (; i + 3 < len; i += 4) {
+        s0 += x[i] * y[i];
+        s1 += x[i + 1] * y[i + 1];
+        s2 += x[i + 2] * y[i + 2];
+        s3 += x[i + 3] * y[i + 3];
+    }
+    for (; i < len; ++i)
+        s0 += x[i] * y[i];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* One plane rotation of Hestenes' one-sided Jacobi method: makes the vectors x and y
+ * (length len) orthogonal; *ax and *ay hold their squared norms and are updated.
+ * Rotates only where the cosine of their angle exceeds tol; returns 1 when it did. */
+static int jacobi_pair(int len, double *x, double *y, double *ax, double *ay, double tol)
+{
+    double g = dot4(len, x, y);
+    if (!(fabs(g) > tol * sqrt(*ax * *ay)))
+        return 0;
+    double zeta = (*ay - *ax) / (2.0 * g), t, c, s;
+    if (fabs(zeta) > 1e8) { /* t = 1 / (2 zeta) and c = 1 to rounding: no square roots */
+        t = 0.5 / zeta;
+        c = 1.0;
+    } else {
+        t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+        c = 1.0 / sqrt(1.0 + t * t);
+    }
+    s = c * t;
+    for (int i = 0; i < len; ++i) {
+        double xi = x[i], yi = y[i];
+        x[i] = c * xi - s * yi;
+        y[i] = s * xi + c * yi;
+    }
+    *ax -= t * g;
+    *ay += t * g;
+    return 1;
+}
+
+/* Householder QR with column pivoting of the p columns (length m >= p, each contiguous)
+ * in W: on return W's columns hold R's (R[i][j] = W[j * m + i], i <= j), the largest
+ * remaining column first at each step. Orthogonal transformations from the left and a
+ * permutation from the right: the singular values are unchanged. */
+static void qr_pivoted(int m, int p, double *W)
+{
+    for (int k = 0; k < p; ++k) {
+        int best = k;
+        double bn = -1.0;
+        for (int j = k; j < p; ++j) {
+            const double *w = W + (size_t)j * m + k;
+            double a = dot4(m - k, w, w);
+            if (a > bn) {
+                bn = a;
+                best = j;
+            }
+        }
+        if (best != k)
+            for (int i = 0; i < m; ++i) {
+                double t = W[(size_t)k * m + i];
+                W[(size_t)k * m + i] = W[(size_t)best * m + i];
+                W[(size_t)best * m + i] = t;
+            }
+        double *v = W + (size_t)k * m + k;
+        int len = m - k;
+        if (!(bn > 0.0))
+            continue;
+        double norm = sqrt(bn), alpha = v[0] >= 0.0 ? -norm : norm;
+        v[0] -= alpha; /* v = x - alpha e1, v . v = 2 (norm^2 - alpha x0) */
+        double beta = bn - alpha * (v[0] + alpha);
+        for (int j = k + 1; j < p; ++j) {
+            double *w = W + (size_t)j * m + k;
+            double f = dot4(len, v, w) / beta;
+            for (int i = 0; i < len; ++i)
+                w[i] -= f * v[i];
+        }
+        v[0] = alpha;
+        for (int i = 1; i < len; ++i)
+            v[i] = 0.0;
+    }
+}
+
+/* The singular values of n matrices A (n x r x c, row-major), each's min(r, c) values in
+ * descending order in sv (n x min(r, c)), by Hestenes' one-sided Jacobi method: plane
+ * rotations from the right orthogonalise the columns (the rows where r < c) until every
+ * pair's cosine is below tol = 4 eps sqrt(r); the singular values are then the column
+ * norms. Why this rather than bidiagonalisation (LAPACK's, numpy's): the rotations act
+ * on each column with errors relative to that column, so the computed values carry an
+ * error of a few eps times cond(A D^-1), relative to each value, where D scales the
+ * columns to unit length (Demmel and Veselic, 1992) - the small singular values of a
+ * matrix whose ill-conditioning comes from its column scaling come out to full relative
+ * precision, and never worse than bidiagonalisation's eps * sigma_max absolute error in
+ * the common case. A matrix with a non-finite entry gives NaN values. work: r * c
+ * doubles. Returns the number of matrices whose sweeps did not converge (their values
+ * are still written: those of the last sweep). */
+PMC_API int pmc_singular_values(int n, int r, int c, const double *A, double *work,
+                                double *sv)
+{
+    int m = r >= c ? r : c, p = r >= c ? c : r, unconverged = 0;
+    double tol = 4.0 * 2.220446049250313e-16 * sqrt((double)p);
+    for (int s = 0; s < n; ++s) {
+        const double *As = A + (size_t)s * r * c;
+        double *out = sv + (size_t)s * p;
+        int finite = 1;
+        for (int i = 0; i < r * c; ++i)
+            if (!isfinite(As[i]))
+                finite = 0;
+        if (!finite) {
+            for (int j = 0; j < p; ++j)
+                out[j] = NAN;
+            continue;
+        }
+        double *W = work + (size_t)p * p, *V = work;
+        if (r >= c) { /* the columns, each contiguous */
+            for (int i = 0; i < r; ++i)
+                for (int j = 0; j < c; ++j)
+                    W[(size_t)j * r + i] = As[(size_t)i * c + j];
+        } else { /* the rows are the vectors */
+            memcpy(W, As, (size_t)r * c * sizeof(double));
+        }
+        /* first R of a pivoted QR (Drmac and Veselic's preconditioner): the rows of R,
+         * graded by the pivoting, are near orthogonal already and the sweeps on them
+         * (sv(R^T) = sv(A)) converge in a few */
+        qr_pivoted(m, p, W);
+        for (int i = 0; i < p; ++i)
+            for (int j = 0; j < p; ++j)
+                V[(size_t)i * p + j] = j >= i ? W[(size_t)j * m + i] : 0.0;
+        for (int j = 0; j < p; ++j)
+            out[j] = dot4(p, V + (size_t)j * p, V + (size_t)j * p);
+        int sweep = 0, rotated = 1;
+        for (; rotated && sweep < 60; ++sweep) {
+            rotated = 0;
+            for (int i = 0; i < p - 1; ++i)
+                for (int j = i + 1; j < p; ++j)
+                    rotated |= jacobi_pair(p, V + (size_t)i * p, V + (size_t)j * p,
+                                           out + i, out + j, tol);
+            for (int j = 0; j < p; ++j) /* the updated squared norms drift: recompute */
+                out[j] = dot4(p, V + (size_t)j * p, V + (size_t)j * p);
+        }
+        if (rotated)
+            ++unconverged;
+        for (int j = 0; j < p; ++j)
+            out[j] = sqrt(out[j]);
+        for (int j = 1; j < p; ++j) { /* insertion sort, descending */
+            double v = out[j];
+            int i = j - 1;
+            for (; i >= 0 && out[i] < v; --i)
+                out[i + 1] = out[i];
+            out[i + 1] = v;
+        }
+    }
+    return unconverged;
+}
