@@ -171,3 +171,32 @@ def test_a_map_over_its_time_budget_is_refused_with_the_estimate() -> None:
     assert est.n_points == 401 * 401
     with pytest.raises(InvalidArgument, match=r"max_time_s.*task points"):
         ws.map_workspace(eng, sl, max_time_s=est.seconds / 10)
+
+
+def test_compiled_map_causes_equal_the_rule_at_each_point_and_the_cell() -> None:
+    """Each point's cause from the map's own solved q, re-measured point by point by
+    :meth:`pose_measures` (numpy's SVD and det) and classified by the module's rule
+    (type I over type II; another working or assembly mode than home's counts), with
+    kmax placed between the points' condition numbers so that both types occur."""
+    eng = engine("kossel_delta")
+    sl0 = ws.default_slices(eng, span=0.02, step=0.004, levels=(0.0,))[0]
+    sl = ws.Slice(sl0.name, sl0.axes, sl0.u, sl0.v[:3] * 0.5, sl0.base)  # dv != du
+    first = ws.map_slice(eng, sl)
+    assert first.cell == pytest.approx((sl.u[1] - sl.u[0]) * (sl.v[1] - sl.v[0]), rel=1e-12)
+    assert first.cell != pytest.approx((sl.u[1] - sl.u[0]) ** 2)
+    ok = first.cause == ws.Cause.OK
+    kmax = float(np.median(first.type1[ok]))
+    m = ws.map_slice(eng, sl, max_condition=kmax)
+    Q = eng.grid_q
+    rows = eng._twist_rows
+    cols = [rows.index("XYZABC".index(k)) for k in sl.axes]
+    *_, home2, home1, _ = eng.pose_measures(np.asarray(eng.cm.q_home), cols)
+    seen = set()
+    for i, j in np.argwhere(ok):  # the points the first map found reachable
+        _, k1, k2, s2, s1, _ = eng.pose_measures(Q[i, j], cols)
+        t1 = not k1 <= kmax or (home1 != 0 and s1 != home1)
+        t2 = not k2 <= kmax or (home2 != 0 and s2 != home2)
+        want = ws.Cause.TYPE1_SINGULARITY if t1 else ws.Cause.TYPE2_SINGULARITY if t2 else 0
+        assert m.cause[i, j] == want, (i, j, k1, k2, kmax)
+        seen.add(int(want))
+    assert int(ws.Cause.TYPE1_SINGULARITY) in seen and len(seen) >= 2
