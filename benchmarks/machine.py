@@ -19,7 +19,10 @@ the compiled core (``system_batch``, ``square_measures``) and the cheaper Newton
 steps of the walk, about 5.3 s of CPU time (measured at load 10-12, where wall
 times mean little): the walk 2.8-3.2 s (its ~39000 points out of reach each take
 the 20 Newton steps the map allows before they count as unreachable), the
-measures ~2 s, most of it the stacked SVDs of the condition numbers. Before:
+measures ~2 s, most of it the stacked SVDs of the condition numbers (numpy's,
+0.9 + 0.6 s CPU; the core's one-sided Jacobi, ``singular_values``, is 1.3-1.6x that
+on these 15 x 15 and 12 x 12 systems and runs only the dexterity's 3 x 3 SVDs: 0.04 s
+vs 0.11 s). At load 8-11 a whole map measured 22-25 s wall for 6.8-7.5 s CPU. Before:
 313 ms, 182-256 ms and 92 s.
 
     python benchmarks/machine.py
