@@ -160,3 +160,99 @@ def test_grid_solutions_are_ik_solutions_and_bad_targets_are_refused() -> None:
         pin.framesForwardKinematics(m.cm.model, m.cm.data, q)
         np.testing.assert_allclose(m.cm.data.oMf[fid].translation, P[i, j], atol=1e-10)
     assert eng.solve_grid(P, np.broadcast_to(np.eye(3), (2, 4, 3, 3))) is not None
+
+
+def test_condition_numbers_up_to_1e14_are_finite_beyond_singular() -> None:
+    """cond of diagonal matrices is the ratio of their largest and smallest |entries|
+    (hand value); at or below 1e-14 of the largest the matrix counts as singular (inf)."""
+    from pm_pin.machine.engines import _cond_stack
+
+    M = np.zeros((4, 3, 3))
+    for k, small in enumerate((0.25, 1e-12, 2e-14, 5e-15)):
+        M[k] = np.diag([1.0, -0.5, small])
+    c = _cond_stack(M)
+    np.testing.assert_allclose(c[:3], [4.0, 1e12, 5e13], rtol=1e-9)
+    assert c[3] == np.inf
+    assert _cond_stack(np.zeros((2, 2, 2)))[0] == np.inf
+
+
+def test_an_unreachable_pose_in_a_compiled_batch_is_masked_and_nan() -> None:
+    """The delta's poses in one CoreChain.ik_batch call, the third 0.5 m off to the side
+    (beyond its 250 mm rods): masked, NaN; the others match their own IK solves."""
+    m = machine("kossel_delta")
+    eng = ChainEngine(m)
+    assert m.cm._core is not None and m.tool_frame in m.cm._core.frames
+    p0, R0 = m.task_to_pose(m.home_task)
+    P = p0 + np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 0.01, 0.0]])
+    R = np.broadcast_to(R0, (4, 3, 3)).copy()
+    qa, ok = eng.ik_poses(P, R)
+    assert ok.tolist() == [True, True, False, True]
+    assert np.all(np.isnan(qa[2]))
+    for k in (0, 1, 3):
+        q = m.cm.ik(m.tool_frame, P[k], None, guess=np.array(m.cm.q_home), tol=1e-12, check=False)
+        np.testing.assert_allclose(qa[k], q[m.cm._idx_actuated_q] + m._offset, atol=1e-9)
+
+
+def _pinocchio_systems(eng: ChainEngine, Q: np.ndarray) -> np.ndarray:
+    return np.stack([eng._system(q)[0] for q in Q])  # Pinocchio, one by one
+
+
+def test_systems_are_nan_where_not_asked_even_at_finite_q() -> None:
+    """[G; J] of the compiled batch only at the rows asked for (NaN elsewhere, as the
+    per-sample loop), those equal to Pinocchio's at each q."""
+    m = machine("five_bar")
+    eng = ChainEngine(m)
+    p0, R0 = m.task_to_pose(m.home_task)
+    P = p0 + np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, -0.02, 0.0]])
+    Q, ok = eng._solve_q(P, np.broadcast_to(R0, (3, 3, 3)).copy())
+    assert ok.all() and np.all(np.isfinite(Q))
+    A, G = eng._systems(Q, np.array([True, False, True]))
+    assert np.all(np.isnan(A[1])) and np.all(np.isnan(G[1]))
+    want = _pinocchio_systems(eng, Q[[0, 2]])
+    np.testing.assert_allclose(A[[0, 2]], want, atol=1e-12)
+
+
+def test_kinematics_are_kept_only_for_the_same_poses() -> None:
+    """Two different q arrays in turn: each call's [G; J] is that array's (Pinocchio's),
+    the second never the first's kept one."""
+    m = machine("five_bar")
+    eng = ChainEngine(m)
+    p0, R0 = m.task_to_pose(m.home_task)
+    ok = np.ones(2, dtype=bool)
+    R = np.broadcast_to(R0, (2, 3, 3)).copy()
+    Q1, _ = eng._solve_q(p0 + np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0]]), R)
+    Q2 = ChainEngine(m)._solve_q(p0 + np.array([[0.0, -0.03, 0.0], [-0.02, 0.01, 0.0]]), R)[0]
+    first = eng._kinematics(Q1, ok)
+    assert eng._kinematics(Q1, ok) is first  # the same poses: kept
+    np.testing.assert_allclose(eng._kinematics(Q2, ok).A, _pinocchio_systems(eng, Q2), atol=1e-12)
+
+
+def test_range_check_tolerates_rounding_only_and_reports_degrees() -> None:
+    """The five-bar's motors (deg in its file): a value 1e-4 rad inside its limit passes,
+    one 1e-9 rad past it is refused at its sample, in degrees (x 180 / pi by hand)."""
+    import math
+    import re
+
+    from pm_pin.machine.protocol import ActuatorMotion, InfeasibleMotion
+    from pm_pin.machine.size import check_range
+
+    m = machine("five_bar")
+    assert m.units() == ["deg", "deg"]
+    lo, hi = m.limits.lower, m.limits.upper
+    mid = 0.5 * (lo + hi)
+    z = np.zeros((3, 2))
+
+    def run(x: np.ndarray) -> None:
+        check_range(m, ActuatorMotion(x, z, z, z))
+
+    run(np.array([mid, [hi[0] - 1e-4, mid[1]], [mid[0], lo[1] + 1e-4]]))
+    run(np.array([mid, [hi[0], mid[1]], [mid[0], lo[1]]]))  # the limits themselves
+    x = np.array([mid, mid, [mid[0], hi[1] + 1e-9]])
+    with pytest.raises(InfeasibleMotion) as exc:
+        run(x)
+    assert exc.value.sample == 2 and exc.value.reason == "joint_limit"
+    text = str(exc.value)
+    assert f"actuator {m.actuators[1].joint} at" in text and text.endswith(" deg")
+    got = [float(v) for v in re.findall(r"(-?\d+\.\d{4})", text)]
+    want = [math.degrees(hi[1] + 1e-9), math.degrees(lo[1]), math.degrees(hi[1])]
+    np.testing.assert_allclose(got, want, atol=6e-5)
