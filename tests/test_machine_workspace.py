@@ -93,9 +93,18 @@ def test_the_delta_area_converges_to_the_closed_forms() -> None:
 def five_bar_oracle(eng: ChainEngine, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """Annuli, motor ranges, and the assembly mode of home: the distal links E_i -> P turn
     the same way as at home (their cross product keeps its sign; zero is type II)."""
+    ok, cross, _ = five_bar_parts(eng, X, Y)
+    return ok & (cross * _home_cross() > 0)
+
+
+def five_bar_parts(
+    eng: ChainEngine, X: np.ndarray, Y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The annuli and motor ranges (elbows outwards), the distal links' cross product and
+    the motor angles [rad] (..., 2)."""
     s, a, b = 0.120, 0.150, 0.200  # machines/generate.py FIVE_BAR
     ok = np.ones(X.shape, dtype=bool)
-    elbows = []
+    elbows, angles = [], []
     for i, (mx, side) in enumerate(((-s / 2, 1.0), (s / 2, -1.0))):
         dx, dy = X - mx, Y
         d = np.hypot(dx, dy)
@@ -106,10 +115,11 @@ def five_bar_oracle(eng: ChainEngine, X: np.ndarray, Y: np.ndarray) -> np.ndarra
         th = np.arctan2(ey, ex)
         th = eng.lower[i] + np.mod(th - eng.lower[i], 2 * math.pi)
         ok &= th <= eng.upper[i]
+        angles.append(th)
         elbows.append((mx + ex, ey))
     (x1, y1), (x2, y2) = elbows
     cross = (X - x1) * (Y - y2) - (Y - y1) * (X - x2)
-    return ok & (cross * _home_cross() > 0)
+    return ok, cross, np.stack(angles, axis=-1)
 
 
 def _home_cross() -> float:
@@ -200,3 +210,115 @@ def test_compiled_map_causes_equal_the_rule_at_each_point_and_the_cell() -> None
         assert m.cause[i, j] == want, (i, j, k1, k2, kmax)
         seen.add(int(want))
     assert int(ws.Cause.TYPE1_SINGULARITY) in seen and len(seen) >= 2
+
+
+def test_points_beyond_the_alignment_of_the_distal_links_are_type_2() -> None:
+    """The five-bar's map: where the map's motors are the closed form's (elbows outwards,
+    in range) but the distal links turn the other way than at home (the closed form's
+    cross product changed sign: another assembly mode, well conditioned), the cause is a
+    type II singularity; where they turn as at home and G_p is well conditioned, the
+    point is reachable."""
+    eng = engine("five_bar")
+    sl = ws.default_slices(eng, span=0.2, step=0.008)[0]
+    m = ws.map_slice(eng, sl)
+    V, U = np.meshgrid(sl.v, sl.u, indexing="ij")
+    in_range, cross, th = five_bar_parts(eng, U, V)
+    with np.errstate(invalid="ignore"):  # the motors where the map solved: the closed form's
+        same = np.all(np.abs(m.actuated - th) < 1e-7, axis=-1)
+    other = same & in_range & (cross * _home_cross() < 0) & (m.type2 < 1e3)
+    assert other.sum() >= 1
+    assert np.all(m.cause[other] == ws.Cause.TYPE2_SINGULARITY)
+    home_mode = same & in_range & (cross * _home_cross() > 0) & (m.type2 < 1e3) & (m.type1 < 1e3)
+    assert home_mode.sum() > 100
+    assert np.all(m.cause[home_mode] == ws.Cause.OK)
+
+
+def _five_bar_with_elbow_limit(tmp_path: Path, upper: float) -> ChainEngine:
+    """The five-bar's files with the upper URDF limit of its passive joint elbow1 [rad]."""
+    src = ROOT / "machines" / "five_bar"
+    for f in src.iterdir():
+        text = f.read_text()
+        if f.suffix == ".urdf":
+            head, sep, rest = text.partition('<joint name="elbow1"')
+            old = 'upper="3.141592653589793"'
+            assert sep and old in rest.split("</joint>")[0]
+            text = head + sep + rest.replace(old, f'upper="{upper!r}"', 1)
+        (tmp_path / f.name).write_text(text)
+    return ChainEngine(Machine.load(tmp_path / "five_bar.toml"))
+
+
+def test_a_passive_joint_a_hair_past_its_urdf_limit_is_a_joint_limit(tmp_path: Path) -> None:
+    """elbow1 limited to 0.3 rad in the URDF: every solved point with its motors in range
+    is a joint limit exactly where the map's own q puts elbow1 more than 1e-9 rad past
+    0.3 (some of them by less than 1e-2 rad), never where it is within."""
+    lim = 0.3
+    eng = _five_bar_with_elbow_limit(tmp_path, lim)
+    sl = ws.default_slices(eng, span=0.12, step=0.003)[0]
+    m = ws.map_slice(eng, sl)
+    q = eng.grid_q[..., eng.cm.model.joints[eng.cm.model.getJointId("elbow1")].idx_q]
+    with np.errstate(invalid="ignore"):
+        in_range = np.all((m.actuated >= eng.lower) & (m.actuated <= eng.upper), axis=-1)
+        past = q - lim
+    hair = in_range & (past > 1e-9) & (past < 1e-2)
+    assert hair.sum() >= 3
+    assert np.all(m.cause[in_range & (past > 1e-9)] == ws.Cause.JOINT_LIMIT)
+    assert not np.any(m.cause[in_range & (past <= 0.0)] == ws.Cause.JOINT_LIMIT)
+    assert np.any(m.cause == ws.Cause.OK)
+
+
+def test_a_boundary_point_takes_the_first_checked_cause_of_its_neighbours() -> None:
+    """A hand-made 3 x 3 map: the centre is reachable, its neighbours below, above, left and
+    right are unreachable by joint limit, no assembly, type II and actuator range; the
+    first-checked cause among them (no assembly, 1) is its boundary cause, whatever the
+    order the neighbours are visited in."""
+    sl = ws.Slice("hand", ("X", "Y"), np.arange(3.0), np.arange(3.0), np.zeros(2))
+    C = ws.Cause
+    for below, above, left, right in [(3, 1, 6, 2), (6, 3, 2, 1), (1, 6, 3, 2), (2, 3, 1, 6)]:
+        cause = np.zeros((3, 3), dtype=np.int8)
+        cause[0, 1], cause[2, 1], cause[1, 0], cause[1, 2] = below, above, left, right
+        f = np.zeros((3, 3))
+        m = ws.SliceMap(sl, cause, f, f, f, np.zeros((3, 3, 2)))
+        assert m.boundary[1, 1] and m.boundary_cause[1, 1] == C.NO_ASSEMBLY
+        # the corners: reachable, two unreachable neighbours each, the lower cause wins
+        assert m.boundary_cause[0, 0] == min(below, left)
+        assert m.boundary_cause[2, 2] == min(above, right)
+        assert not np.any(m.boundary[cause > 0])
+
+
+def test_task_poses_turn_by_rz_ry_rx_of_a_b_c() -> None:
+    """The hexapod's task A B C [rad] as R = Rz(C) Ry(B) Rx(A), the elementary rotations
+    written out here; X Y Z are the position."""
+    eng = engine("hexapod")
+    t = np.array([[0.01, -0.02, 0.3, 0.3, -0.2, 0.1], [0.0, 0.0, 0.25, -0.1, 0.4, 0.7]])
+    P, R = ws.task_poses(eng, t)
+
+    def rx(a: float) -> np.ndarray:
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+    def ry(a: float) -> np.ndarray:
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    def rz(a: float) -> np.ndarray:
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+    np.testing.assert_allclose(P, t[:, :3], atol=0)
+    for k, (a, b, c) in enumerate(t[:, 3:]):
+        np.testing.assert_allclose(R[k], rz(c) @ ry(b) @ rx(a), atol=1e-14)
+
+
+def test_the_estimates_bytes_are_the_maps_arrays() -> None:
+    """The estimate's memory against the bytes the mapped slices really hold (cause,
+    type I, type II, dexterity, the machine values)."""
+    eng = engine("five_bar")
+    slices = ws.default_slices(eng, span=0.02, step=0.004)
+    est = ws.estimate(eng, slices)
+    maps = [ws.map_slice(eng, s) for s in slices]
+    held = sum(
+        m.cause.nbytes + m.type1.nbytes + m.type2.nbytes + m.dexterity.nbytes + m.actuated.nbytes
+        for m in maps
+    )
+    assert est.n_points == sum(s.n_points for s in slices) == 121
+    assert est.bytes == held
