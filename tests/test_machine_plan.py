@@ -160,3 +160,136 @@ def test_a_machine_plan_as_gcode_runs_the_path_in_the_plans_time(tmp_path: Path)
     ]
     assert main(argv) == 0
     assert out.read_text().splitlines()[1:] == text.splitlines()[1:]
+
+
+# ------------------------------------------------------------------ the poses' checks
+# The five-bar in closed form (machines/generate.py FIVE_BAR: motors at (-/+ s/2, 0),
+# proximal a, distal b, elbows outwards): motor angles from +X and the cross product
+# (P - E1) x (P - E2) of its distal links, zero where they are collinear (type II).
+_S, _A, _B = 0.120, 0.150, 0.200
+
+
+def _five_bar_closed_form(P: np.ndarray, mid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Motor angles (N, 2) [rad] (each within pi of ``mid``) and the distal cross (N,)."""
+    th, E = [], []
+    for i, (mx, side) in enumerate(((-_S / 2, 1.0), (_S / 2, -1.0))):
+        dv = P[:, :2] - np.array([mx, 0.0])
+        d = np.hypot(dv[:, 0], dv[:, 1])
+        x = (_A * _A - _B * _B + d * d) / (2 * d)
+        h = np.sqrt(_A * _A - x * x)
+        u = dv / d[:, None]
+        e = (
+            np.array([mx, 0.0])
+            + x[:, None] * u
+            + side * h[:, None] * np.stack([-u[:, 1], u[:, 0]], 1)
+        )
+        t = np.arctan2(e[:, 1], e[:, 0] - mx)
+        th.append(mid[i] + np.mod(t - mid[i] + np.pi, 2 * np.pi) - np.pi)
+        E.append(e)
+    r1, r2 = P[:, :2] - E[0], P[:, :2] - E[1]
+    return np.stack(th, 1), r1[:, 0] * r2[:, 1] - r1[:, 1] * r2[:, 0]
+
+
+def _down_line():  # type: ignore[no-untyped-def]
+    """Home (0, 220 mm) straight down by 200 mm: it crosses the distal links' alignment."""
+    from pm_pin.machine.moves import line
+
+    m = machine("five_bar")
+    p0, R0 = m.task_to_pose(m.home_task)
+    return m, line(p0, R0, [0.0, -0.2, 0.0]), np.linspace(0.0, 1.0, 201)
+
+
+def test_a_path_through_a_type_2_singularity_is_refused_where_det_gp_changes_sign() -> None:
+    """Below the threshold of its condition numbers the line's refusal is the mode change,
+    at the first sample where the closed form's distal links have crossed."""
+    from pm_pin.machine.engines import ChainEngine
+    from pm_pin.machine.protocol import InfeasibleMotion
+    from pm_pin.planning.machine_topp import _check_poses
+
+    m, path, s = _down_line()
+    _, cross = _five_bar_closed_form(
+        path.evaluate(s).position, 0.5 * (m.limits.lower + m.limits.upper)
+    )
+    flip = np.flatnonzero(np.sign(cross) != np.sign(cross[0]))
+    assert len(flip) and 0 < flip[0] < len(s) - 1  # the line crosses once
+    assert np.all(np.sign(cross[flip[0] :]) == np.sign(cross[flip[0]]))
+    with pytest.raises(InfeasibleMotion, match="det G_p changes sign") as exc:
+        _check_poses(ChainEngine(m), path, s, 1e6)
+    assert exc.value.reason == "mode_change" and exc.value.sample == flip[0]
+    # the line's part above the alignment passes every check
+    short = np.linspace(0.0, 0.98 * s[flip[0] - 1], 50)
+    _check_poses(ChainEngine(m), path, short, 1e6)
+
+
+def test_a_type_2_condition_over_the_threshold_is_refused_as_type_2() -> None:
+    """max_condition between the line's worst type I and worst type II condition numbers
+    (numpy's SVD of Pinocchio's [G; J] and G_p at each pose): refused as type II at the
+    first sample whose cond G_p exceeds it."""
+    from pm_pin.machine.engines import ChainEngine
+    from pm_pin.machine.protocol import InfeasibleMotion
+    from pm_pin.planning.machine_topp import _check_poses
+
+    m, path, s = _down_line()
+    eng = ChainEngine(m)
+    pp = path.evaluate(s)
+    Q, ok = eng._solve_q(pp.position, pp.R)
+    assert ok.all()
+    k1, k2 = np.empty(len(s)), np.empty(len(s))
+    cm = m.cm
+    for n, q in enumerate(Q):
+        G = cm.constraint_jacobian(q)
+        J = pin_frame_jacobian(cm, m.tool_frame, q)[:2]
+        Gi = G[cm.independent_rows]
+        k1[n] = np.linalg.cond(np.vstack([Gi, J]))
+        k2[n] = np.linalg.cond(Gi[:, cm.idx_passive])
+    assert k1.max() < 30.0 < 300.0 < k2.max()
+    with pytest.raises(InfeasibleMotion, match="type II condition number") as exc:
+        _check_poses(eng, path, s, 100.0)
+    assert exc.value.reason == "singular"
+    assert exc.value.sample == int(np.argmax(k2 > 100.0))
+
+
+def pin_frame_jacobian(cm, frame: str, q: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The frame's world-aligned Jacobian (6, nv) from Pinocchio at q."""
+    import pinocchio as pin
+
+    fid = cm.model.getFrameId(frame)
+    pin.computeJointJacobians(cm.model, cm.data, q)
+    pin.updateFramePlacements(cm.model, cm.data)
+    return pin.getFrameJacobian(cm.model, cm.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+
+
+@pytest.mark.parametrize("beyond", [2e-5, -2e-5])
+def test_an_actuator_a_hair_past_its_range_is_refused_and_one_inside_passes(
+    beyond: float,
+) -> None:
+    """A +X line from home ending where the closed form puts a motor 2e-5 rad past its
+    limit (bisection on the closed form's angles): refused at the last sample, naming
+    that motor; 2e-5 rad inside: accepted."""
+    from pm_pin.machine.engines import ChainEngine
+    from pm_pin.machine.moves import line
+    from pm_pin.machine.protocol import InfeasibleMotion
+    from pm_pin.planning.machine_topp import _check_poses
+
+    m = machine("five_bar")
+    lo, hi = m.limits.lower, m.limits.upper
+    p0, R0 = m.task_to_pose(m.home_task)
+
+    def excess(r: float) -> np.ndarray:
+        th, _ = _five_bar_closed_form((p0 + np.array([r, 0.0, 0.0]))[None], 0.5 * (lo + hi))
+        return np.maximum(th[0] - hi, lo - th[0])
+
+    a, b = 0.0, 0.2
+    assert excess(a).max() < 0 < excess(b).max()
+    for _ in range(80):
+        c = 0.5 * (a + b)
+        a, b = (c, b) if excess(c).max() < beyond else (a, c)
+    axis = int(np.argmax(excess(b)))
+    path = line(p0, R0, [b, 0.0, 0.0])
+    s = np.linspace(0.0, 1.0, 40)
+    if beyond < 0:
+        _check_poses(ChainEngine(m), path, s, 1e6)
+        return
+    with pytest.raises(InfeasibleMotion, match=f"actuator {axis + 1} outside") as exc:
+        _check_poses(ChainEngine(m), path, s, 1e6)
+    assert exc.value.reason == "joint_limit" and exc.value.sample == len(s) - 1
