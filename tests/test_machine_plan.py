@@ -293,3 +293,28 @@ def test_an_actuator_a_hair_past_its_range_is_refused_and_one_inside_passes(
     with pytest.raises(InfeasibleMotion, match=f"actuator {axis + 1} outside") as exc:
         _check_poses(ChainEngine(m), path, s, 1e6)
     assert exc.value.reason == "joint_limit" and exc.value.sample == len(s) - 1
+
+
+def test_the_binding_limit_and_axis_are_the_largest_utilisation_axes_counted_from_1() -> None:
+    """At every grid point the named binding limit, on its axis (1 .. n_axes), holds the
+    largest demand / limit of all; each utilisation is the larger of the two adjacent
+    segments' (the public utilisation() at each segment's u)."""
+    from pm_pin.drive.axis_sizing import DEFAULT_SAFETY_FACTOR as SF
+    from pm_pin.drive.stepgen import StepGenerator
+    from pm_pin.planning.machine_topp import machine_limits, utilisation
+
+    m = machine("kossel_delta")
+    pl = plan("kossel_delta", "helix", "all")
+    na = pl.axes.n_axes
+    assert set(np.unique(pl.binding_axis)) <= set(range(1, na + 1))
+    for k in range(len(pl.s)):
+        top = max(float(np.max(v[k])) for v in pl.utilisation.values())
+        assert pl.utilisation[pl.binding[k]][k, int(pl.binding_axis[k]) - 1] == top
+    gen = StepGenerator()
+    lims = machine_limits(m, "all", gen, SF)
+    u = np.diff(pl.x) / (2.0 * np.diff(pl.s))
+    before = utilisation(pl.axes, lims, np.concatenate([u[:1], u]), pl.x, SF, gen)
+    after = utilisation(pl.axes, lims, np.concatenate([u, u[-1:]]), pl.x, SF, gen)
+    assert any(np.any(before[k] != after[k]) for k in before)
+    for k in before:
+        assert np.all(pl.utilisation[k] >= before[k]) and np.all(pl.utilisation[k] >= after[k])
