@@ -228,3 +228,15 @@ def test_singular_values_nan_rows_and_bad_shapes() -> None:
     assert singular_values(np.zeros((0, 4, 2))).shape == (0, 2)
     with pytest.raises(InvalidArgument, match="A"):
         singular_values(np.eye(3))
+
+
+def test_singular_values_of_a_matrix_with_an_infinite_entry_are_nan() -> None:
+    """+inf or -inf anywhere (not only NaN): NaN values for that matrix alone, as
+    documented; its finite neighbours keep theirs (diag(3, 2): 3 and 2 by hand)."""
+    A = np.zeros((3, 2, 2))
+    A[:] = np.diag([3.0, 2.0])
+    A[0, 1, 0] = np.inf
+    A[2, 0, 1] = -np.inf
+    sv = singular_values(A)
+    assert np.all(np.isnan(sv[0])) and np.all(np.isnan(sv[2]))
+    np.testing.assert_allclose(sv[1], [3.0, 2.0], rtol=1e-15)
