@@ -248,5 +248,10 @@ PMC_API int pmc_blocks_factor(const pmc_blocks *b, const double *G, int ldg, con
                               int *cidx);
 PMC_API void pmc_blocks_solve(const pmc_blocks *b, const double *F, const int *piv,
                               const double *rhs, double *x, double *tmp);
+/* The singular values of n matrices (n x r x c, row-major), descending, min(r, c) each,
+ * by one-sided Jacobi (relative accuracy; see pmc_grid.c). work: r * c doubles. Returns
+ * the number of matrices whose sweeps did not converge. */
+PMC_API int pmc_singular_values(int n, int r, int c, const double *A, double *work,
+                                double *sv);
 
 #endif /* PMC_H */
