@@ -99,3 +99,22 @@ def test_an_axis_drive_law_matches_the_paper_drive_without_rail_friction(lag: fl
     assert float(f_ax) == pytest.approx(float(f_d), rel=1e-12)
     assert bool(lost_ax) == bool(lost_d)
     assert ax.reflected_armature() == pytest.approx(d.reflected_armature(), rel=1e-12)
+
+
+def test_a_chain_with_ball_joints_runs_its_plan_under_the_steppers() -> None:
+    """The hexapod: its ball joint has 4 q but 3 v coordinates, so every leg past it sits at
+    a different index in q than in v. The legs reached track the machine's own IK of the
+    plan's end pose (an oracle outside the simulation) within a fraction of a full step."""
+    m = Machine.load(ROOT / "machines" / "hexapod" / "hexapod.toml")
+    cm = m.cm
+    assert not np.array_equal(cm._idx_actuated_q, cm.idx_actuated)  # the case under test
+    path = path_from_word("line", m.task, *m.task_to_pose(m.home_task))
+    pl = plan_machine(m, path, grid=40)
+    r = simulate_machine_drive(m, pl, dt=5e-4, settle=0.05)
+    step = np.array([a.drive.transmission.lead / a.drive.motor.full_steps for a in m.actuators])
+    end = path.evaluate(np.array([1.0]))
+    legs_end = m.ik(m.pose_to_task(end.position[0], end.R[0]))
+    assert np.all(np.abs(r.actual[-1] - legs_end) < 0.5 * step), (r.actual[-1] - legs_end) / step
+    assert np.all(np.abs(r.lag).max(axis=0) < 0.5 * step)
+    assert r.lost_steps == (False,) * 6
+    assert r.result.max_drift < 1e-6  # the closures held [m]

@@ -44,21 +44,25 @@ def stepper_effort(
     idx: ArrayLike,
     offset: ArrayLike,
     lost: NDArray[np.bool_],
+    idx_v: ArrayLike | None = None,
 ) -> Callable[[float, FloatArray, FloatArray], FloatArray]:
     """The ``effort(t, q, v)`` of :meth:`~pm_pin.chain.dynamics.ChainDynamics.simulate`
     for steppers: the law of the command at t, the actual values (q at ``idx`` plus
-    ``offset``) and their rates (v at ``idx``), or-ing its flags into ``lost``.
+    ``offset``) and their rates (v at ``idx_v``), or-ing its flags into ``lost``.
 
     Args:
         command: ``command(t) -> (na,)`` commanded actuator values [m or rad].
         law: The motors' law (e.g. :meth:`pm_pin.drive.Drive.commanded_force`).
-        idx: The actuated coordinates in q and v (the same for a Euclidean chain).
+        idx: The actuated coordinates in q.
         offset: Actuator value at the joints' zero [m or rad], (na,).
         lost: (na,) flags, updated in place.
+        idx_v: The actuated coordinates in v (default ``idx``: the same for a chain
+            without spherical or free joints; a hexapod's ball joints make them differ).
     """
+    iv = idx if idx_v is None else idx_v
 
     def effort(t: float, q: FloatArray, v: FloatArray) -> FloatArray:
-        force, lag = law(command(t), q[idx] + offset, v[idx])
+        force, lag = law(command(t), q[idx] + offset, v[iv])
         lost[:] |= lag
         return force
 
@@ -177,9 +181,8 @@ def simulate_machine_drive(
         return np.array([float(f) for f, _ in out]), np.array([bool(b) for _, b in out])
 
     lost = np.zeros(len(drives), dtype=bool)
-    if not np.array_equal(cm._idx_actuated_q, cm.idx_actuated):  # pragma: no cover
-        raise ValueError("simulate_machine_drive needs a chain whose actuated q and v agree")
-    effort = stepper_effort(command, law, cm.idx_actuated, offset, lost)
+    # q and v index the actuated joints differently past a ball joint (4 q, 3 v)
+    effort = stepper_effort(command, law, cm._idx_actuated_q, offset, lost, cm.idx_actuated)
     arm = np.array([d.reflected_armature() for d in drives])
     res = eng.dynamics.simulate(
         Q[0], plan.duration + float(settle), effort, dt, armature=arm, kp=kp, kd=kd
