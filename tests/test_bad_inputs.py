@@ -847,6 +847,18 @@ CLI: list[tuple[str, list[str], int, str]] = [
         "actuator carriage1 at",
     ),
     (
+        "machine-plan-simulate-dt-without-simulate",  # a time step for no simulation
+        ["machine", "plan", DELTA, "--simulate-dt-ms", "0.5"],
+        2,
+        "--simulate-dt-ms is the time step of --simulate: give --simulate",
+    ),
+    (
+        "machine-plan-simulate-dt-too-coarse",
+        ["machine", "plan", DELTA, "--simulate", "--simulate-dt-ms", "5"],
+        2,
+        "argument --simulate-dt-ms: must be <= 2, got 5",
+    ),
+    (
         "machine-workspace-over-the-time-budget",  # estimated first, refused with the flag
         ["machine", "workspace", FIVE_BAR, "--step-mm", "0.5", "--max-time-s", "1"],
         2,

@@ -13,6 +13,7 @@ import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pm_pin.cli import main
@@ -107,3 +108,71 @@ def test_ik_reads_degrees_for_a_b_c(capsys: pytest.CaptureFixture[str]) -> None:
     si = [t * (1e-3 if i < 3 else math.pi / 180.0) for i, t in enumerate(task)]
     legs_mm = [v * 1e3 for v in m.ik(si)]
     assert list(json.loads(out)["actuated"].values()) == pytest.approx(legs_mm, abs=1e-9)
+
+
+def _full_step(m: Machine) -> np.ndarray:
+    """One full step of each actuator's travel [m] or [rad]: lead / full steps per turn."""
+    return np.array([a.drive.transmission.lead / a.drive.motor.full_steps for a in m.actuators])
+
+
+@pytest.mark.parametrize(
+    ("name", "move"),
+    [
+        ("five_bar", "line"),
+        ("kossel_delta", "line"),
+        ("hexapod", "line"),
+        ("psus_paper", "paper-xyz"),
+    ],
+)
+def test_plan_simulate_follows_a_resized_plan_to_the_machines_own_ik(
+    capsys: pytest.CaptureFixture[str], name: str, move: str
+) -> None:
+    from pm_pin.machine.moves import path_from_word
+
+    toml = str(ROOT / "machines" / name / f"{name}.toml")
+    argv = ["machine", "plan", toml, "--trajectory", move, "--grid", "40", "--simulate"]
+    status, out, err = _run(capsys, *argv, "--json")
+    assert status == 0, err
+    report = json.loads(out)
+    assert report["size_passed"] is True and report["size_margin"] >= 1.0
+    sim = report["simulation"]
+    m = Machine.load(toml)
+    assert sim["lost_steps"] == [False] * m.n_actuated
+    assert all(0.0 < v < 0.5 for v in sim["max_tracking_error_full_steps"])
+    assert sim["max_closure_drift_m_or_rad"] < 1e-6
+    # the oracle: the machine's own IK of the path's end pose (the move asked for, built
+    # here again), against the actuator values the simulation reached after settling
+    path = path_from_word(move, m.task, *m.task_to_pose(m.home_task))
+    end = path.evaluate(np.array([1.0]))
+    ik_end = m.ik(m.pose_to_task(end.position[0], end.R[0]))
+    per_unit = np.array([1e-3 if u == "mm" else math.pi / 180.0 for u in m.units()])
+    reached = np.array(list(sim["final_actuated"].values())) * per_unit
+    keys = [f"{a.joint}_{u}" for a, u in zip(m.actuators, m.units(), strict=True)]
+    assert list(sim["final_actuated"]) == keys
+    off = (reached - ik_end) / _full_step(m)
+    assert np.all(np.abs(off) < 0.5), off
+
+
+def test_plan_simulate_exits_1_when_the_bang_bang_optimum_loses_steps(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """The delta's drive-only helix (test_machine_simulation's case): sized again it passes,
+    but the optimum's torque steps throw a rotor more than a full step behind."""
+    argv = ["machine", "plan", KOSSEL, "--trajectory", "helix", "--limits", "drive"]
+    argv += ["--grid", "120", "--simulate"]
+    status, out, err = _run(capsys, *argv, "--json")
+    assert status == 1
+    report = json.loads(out)
+    assert report["size_passed"] is True  # the sizing alone would not have caught it
+    sim = report["simulation"]
+    behind = sim["max_tracking_error_full_steps"]
+    assert any(sim["lost_steps"]) and sim["lost_steps"] == [b > 1.0 for b in behind]
+    m = Machine.load(KOSSEL)
+    lost = ", ".join(a.joint for a, x in zip(m.actuators, sim["lost_steps"], strict=True) if x)
+    hint = "try --max-jerk-mm-s3"
+    assert err == f"pm-pin machine plan: the stepper simulation loses steps on {lost}: {hint}\n"
+    # the same lags in mm: one full step of the delta's carriages is lead / full steps
+    lag_mm = np.array(list(sim["max_tracking_error"].values()))
+    np.testing.assert_allclose(lag_mm * 1e-3 / _full_step(m), behind, rtol=1e-12)
+    status, out, err = _run(capsys, *argv)
+    assert status == 1 and f"lost steps {lost};" in out and "loses steps" in err

@@ -5,6 +5,14 @@ machines with X Y (Z), ``paper-x|y|z|xyz`` for machines with A B C; smooth
 profile over ``--duration-s``) or a task-space CSV (``t_s`` and ``X_mm`` ..
 ``C_deg`` per task letter). Exit status as ``pm-pin size``: 0 every axis
 passes, 1 one fails or the motion leaves the workspace or the limits, 2 bad input.
+
+``pm-pin machine plan MACHINE.toml``: the fastest timing of a built-in move under
+every actuator's limits, sized again along the timed plan; with ``--simulate``
+the plan is also run under the steppers
+(:func:`pm_pin.machine.simulation.simulate_machine_drive`). Exit status as
+``pm-pin plan``: 0 the plan is made, sized again with a margin (and, with
+``--simulate``, no step is lost); 1 no timing runs the path, the sizing fails,
+or the simulation loses a step; 2 bad input.
 """
 
 from __future__ import annotations
@@ -16,11 +24,17 @@ import os
 import sys
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from pm_pin.cli._common import Parser, UsageError, finite, number, output_file, wrote
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
     from pm_pin.machine.moves import TaskPath
+    from pm_pin.planning.machine_topp import MachinePlan
+
+#: Time simulated after the plan's end under ``--simulate`` [s] (as ``pm-pin plan``).
+SETTLE_S = 0.05
 
 
 def _path(args: argparse.Namespace, m: Machine) -> TaskPath:
@@ -120,6 +134,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     if args.gcode:
         output_file(args.gcode, "--gcode")
+    if args.simulate_dt_ms is not None and not args.simulate:
+        raise UsageError("--simulate-dt-ms is the time step of --simulate: give --simulate")
     m = Machine.load(args.machine)
     if os.path.isfile(args.trajectory):
         raise UsageError("--trajectory: machine plan takes a built-in path (a CSV path: not yet)")
@@ -134,6 +150,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     out = plan.summary()
     out["size_margin"] = check.margin
     out["size_passed"] = check.passed
+    failed: list[str] = []  # besides a failed sizing (the text says FAIL; exit 1 as before)
+    if args.simulate:
+        dt = 2e-4 if args.simulate_dt_ms is None else args.simulate_dt_ms * 1e-3
+        out["simulation"] = _simulation(m, plan, dt)
+        lost = [
+            a.joint for a, x in zip(m.actuators, out["simulation"]["lost_steps"], strict=True) if x
+        ]
+        if lost:
+            flags = " and ".join(f"--max-jerk-{u}-s3" for u in sorted(set(m.units()), reverse=True))
+            failed.append(f"the stepper simulation loses steps on {', '.join(lost)}: try {flags}")
     if args.gcode:
         from pm_pin._io import atomic_write_text
         from pm_pin.export.gcode import machine_gcode_program
@@ -158,7 +184,44 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             + ", ".join(f"{k} {v:.3f}" for k, v in out["peak_utilisation"].items())
         )
         print(f"sized again: {'PASS' if check.passed else 'FAIL'}, margin {check.margin:.4f}")
-    return 0 if check.passed else 1
+        if "simulation" in out:
+            _print_simulation(m, out["simulation"])
+    for msg in failed:
+        sys.stderr.write(f"pm-pin machine plan: {msg}\n")
+    return 0 if check.passed and not failed else 1
+
+
+def _simulation(m: Machine, plan: MachinePlan, dt: float) -> dict[str, Any]:
+    """``plan`` run on ``m`` under its steppers for ``dt`` [s] steps: the JSON's
+    ``simulation`` object (lags in full steps of each actuator, mm or deg in the keys)."""
+    from pm_pin.cli.machine import _actuated_display
+    from pm_pin.machine.simulation import simulate_machine_drive
+
+    run = simulate_machine_drive(m, plan, dt=dt, settle=SETTLE_S)
+    # one full step of joint travel [m] or [rad]: a lag past it is a lost step
+    step = np.array([a.drive.transmission.lead / a.drive.motor.full_steps for a in m.actuators])
+    lag = np.max(np.abs(run.lag), axis=0)
+    return {
+        "lost_steps": list(run.lost_steps),
+        "max_tracking_error_full_steps": (lag / step).tolist(),
+        "max_tracking_error": _actuated_display(m, lag),
+        "final_actuated": _actuated_display(m, run.actual[-1]),
+        "max_closure_drift_m_or_rad": run.result.max_drift,
+        "dt_s": dt,
+        "settle_s": SETTLE_S,
+    }
+
+
+def _print_simulation(m: Machine, sim: dict[str, Any]) -> None:
+    lost = [a.joint for a, x in zip(m.actuators, sim["lost_steps"], strict=True) if x]
+    print(
+        f"stepper simulation ({sim['dt_s'] * 1e3:g} ms steps, {sim['settle_s']:g} s settling): "
+        f"lost steps {', '.join(lost) if lost else 'none'}; "
+        f"closure drift {sim['max_closure_drift_m_or_rad']:.3g} (m or rad)"
+    )
+    errors = zip(m.actuators, sim["max_tracking_error"].values(), m.units(), strict=True)
+    for (a, err, unit), steps in zip(errors, sim["max_tracking_error_full_steps"], strict=True):
+        print(f"  {a.joint:<24s} max tracking error {err:10.4g} {unit} = {steps:6.3f} full steps")
 
 
 def add_move_flags(p: argparse.ArgumentParser) -> None:
@@ -257,5 +320,18 @@ def register(msub: argparse._SubParsersAction[Parser]) -> None:
         type=number(1.0, 1000.0),
         default=10.0,
         help="G-code segment time [ms] (10)",
+    )
+    p.add_argument(
+        "--simulate",
+        action="store_true",
+        help="run the plan under every actuator's stepper and report lost steps, the largest "
+        "tracking error per actuator [mm or deg, and full steps] and the closure drift "
+        "(exit 1 if a step is lost)",
+    )
+    p.add_argument(
+        "--simulate-dt-ms",
+        type=number(0.01, 2.0),
+        default=None,
+        help="time step of --simulate [ms] (0.2)",
     )
     p.set_defaults(func=_cmd_plan)
