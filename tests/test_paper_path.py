@@ -221,3 +221,19 @@ def test_plan_paper_takes_every_drive_setting_to_the_machine_planner(mech, drive
     assert new.duration == pytest.approx(old.duration, rel=1e-9)
     assert new.passes == old.passes
     np.testing.assert_allclose(new.x, old.x, rtol=1e-9, atol=1e-12 * float(np.max(old.x)))
+
+
+def test_plan_paper_makes_the_papers_later_passes_where_they_gain(mech) -> None:
+    """At 12 V on paper-x (100 points) the paper's planner re-picks its torque bands:
+    its stopping rule (a later pass while it may gain 1e-4 of the duration) allows 4
+    passes. plan_paper's stopping rule is that one, so it makes as many passes and
+    finds the same timing; a looser rule would stop after the first."""
+    from pm_pin.planning.paper_plan import plan_paper
+
+    path = path_from_spec("paper-x", 10.0, "smooth")
+    drive = Drive(supply_voltage=12.0)
+    old = time_optimal(mech, path, drive, limits="drive", grid=100)
+    assert old.passes >= 2  # the case this test is for: later passes that gain
+    new = plan_paper(mech, path, drive, limits="drive", grid=100)
+    assert new.passes == old.passes
+    assert new.duration == pytest.approx(old.duration, rel=1e-9)
