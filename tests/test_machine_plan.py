@@ -160,3 +160,37 @@ def test_a_machine_plan_as_gcode_runs_the_path_in_the_plans_time(tmp_path: Path)
     ]
     assert main(argv) == 0
     assert out.read_text().splitlines()[1:] == text.splitlines()[1:]
+
+
+def test_the_torque_utilisation_at_rest_is_over_the_drivers_peak_current_torque() -> None:
+    """The paper's machine with its driver set to the rated 2 A as RMS (peak 2 sqrt 2 A).
+    At the path's start (x = 0) the motors stand still; the 17HS19-2004S1's pull-out
+    torque there is its holding torque T_H = 0.59 N m (24 V / 1.4 ohm = 17 A leaves the
+    current bound: k_1 sqrt 2 I with k_1 = T_H / (sqrt 2 I)), not T_H / sqrt 2 as at the
+    rated current as peak. Utilisation = safety factor x |T| / T_H, T the demanded
+    torque there (the drive's torque for the planned effort and acceleration)."""
+    from pm_pin.drive import Drive
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.machine.moves import paper_rotation
+    from pm_pin.planning.paper_plan import paper_machine
+    from pm_pin.psus.mechanism import Mechanism
+
+    mech = Mechanism()
+    drive = Drive(current_setting="rms")
+    m = paper_machine(mech, drive)
+    for a in m.actuators:  # the hand calculation's motor and driver
+        mo = a.drive.motor
+        assert (mo.holding_torque, mo.rated_current, mo.resistance) == (0.59, 2.0, 1.4)
+        assert a.drive.supply_voltage == 24.0
+    eng = PaperEngine(mech)
+    P, R = eng.home_pose()
+    mp = plan_machine(m, paper_rotation(P, R, "xyz", 10.0), limits="drive", grid=60, engine=eng)  # type: ignore[arg-type]
+    ap = mp.axes
+    assert mp.x[0] == 0.0
+    u0 = (mp.x[1] - mp.x[0]) / (2.0 * (mp.s[1] - mp.s[0]))
+    effort = ap.force_u[0] * u0 + ap.force_0[0]
+    for i, a in enumerate(m.actuators):
+        T = float(a.drive.motor_torque(effort[i], 0.0, ap.d1[0, i] * u0))
+        assert abs(T) > 1e-3  # a load to hold: the ratio below means something
+        want = drive.safety_factor * abs(T) / 0.59
+        assert mp.utilisation["torque"][0, i] == pytest.approx(want, rel=1e-9)
