@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -202,3 +203,120 @@ def test_cli_size_rejects_bad_drive_values(capsys, flag: str, value: str, needle
     code = main(["size", flag, value])
     err = capsys.readouterr().err
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------- rates estimated from samples
+
+
+def _write_angles(path, t: np.ndarray, alpha_rad: np.ndarray) -> None:
+    """An angles-only trajectory file (no rate columns): a rotation about the X axis."""
+    rows = ["t_s,alpha_deg,beta_deg,gamma_deg"]
+    for tk, ak in zip(t.tolist(), alpha_rad.tolist(), strict=True):
+        rows.append(f"{tk!r},{math.degrees(ak)!r},0.0,0.0")
+    path.write_text("\n".join(rows) + "\n")
+
+
+def test_size_drive_refuses_rates_estimated_25_percent_off(mech, tmp_path) -> None:
+    """A constant angular acceleration a about X, angles only: the estimate is 25 % off.
+
+    By hand, on a uniform grid t_k = k h: alpha = a t^2 / 2 gives exact central
+    differences inside, so omega_dot = a away from the ends; at the second sample
+    np.gradient meets the one-sided end value of omega (a h / 2 instead of 0)
+    and gives 3 a / 4. Every other sample is a grid of step 2 h, on which that
+    3 a / 4 sits where the full grid has a: the change is a / 4, relative to the
+    largest omega_dot a, 25 %.
+    """
+    from pm_pin.errors import RateEstimateWarning
+    from pm_pin.trajectory import load_csv
+
+    t = np.linspace(0.0, 0.4, 21)
+    path = tmp_path / "accelerating.csv"
+    _write_angles(path, t, 2.0 * t**2 / 2)
+    traj = load_csv(path)
+    assert traj.rate_error == pytest.approx(0.25, rel=1e-9)
+    with pytest.raises(ValueError, match=r"~25\.0%, over the 10\.0% allowed") as exc:
+        size_drive(mech, traj)
+    assert "omega_dot_x_rad_s2" in str(exc.value)  # says how to fix it
+    with pytest.raises(ValueError, match=r"over the 20\.0% allowed"):
+        size_drive(mech, traj, max_rate_error=0.20)
+    with pytest.warns(RateEstimateWarning, match="accelerating"):
+        warned = size_drive(mech, traj, max_rate_error=0.30)
+    assert len(warned.axes) == 3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        unchecked = size_drive(mech, traj, max_rate_error=None)  # the caller checked
+    assert [a.torque_margin for a in unchecked.axes] == [a.torque_margin for a in warned.axes]
+
+
+@pytest.mark.parametrize(
+    ("error", "outcome"),
+    [
+        (0.01, "silent"),
+        (float(np.nextafter(0.01, 1.0)), "warns"),
+        (0.10, "warns"),
+        (float(np.nextafter(0.10, 1.0)), "refuses"),
+    ],
+)
+def test_size_drive_rate_error_boundaries(mech, error: float, outcome: str) -> None:
+    """Silent up to 1 % exactly, warns above it up to 10 % exactly, refuses above."""
+    from dataclasses import replace
+
+    from pm_pin.errors import RateEstimateWarning
+
+    traj = replace(paper_motion("xyz", samples=11, profile="smooth"), rate_error=error)
+    if outcome == "refuses":
+        with pytest.raises(ValueError, match=r"over the 10\.0% allowed"):
+            size_drive(mech, traj)
+        return
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        rep = size_drive(mech, traj)
+    kinds = [w.category for w in seen if issubclass(w.category, RateEstimateWarning)]
+    assert kinds == ([] if outcome == "silent" else [RateEstimateWarning])
+    assert len(rep.axes) == 3
+
+
+# ------------------------------------------------- accelerations that jump at the samples
+
+
+def test_a_jump_in_the_acceleration_is_sized_on_its_worse_side_per_axis(mech, tmp_path) -> None:
+    """At rest at home, holding (omega_dot 0 just after each sample), with an
+    acceleration (-5, -30, 0) rad/s^2 just before each: as ``pm-pin plan --out``
+    writes a jump. At zero speed the motor's available torque is the same on both
+    sides, so per axis the worse side is the one with the larger |torque|: the
+    holding torque alone, or holding plus inertia. That acceleration adds to leg 2's
+    holding torque, reverses leg 1's past it (a larger, negative torque) and takes
+    some of leg 3's away, so legs 1 and 2 are sized on the side before and leg 3 on
+    the side after.
+    """
+    from pm_pin.trajectory import BEFORE_COLUMNS, RATE_COLUMNS, OrientationTrajectory, load_csv
+
+    n = 5
+    t = np.linspace(0.0, 0.04, n)
+    jump = np.array([-5.0, -30.0, 0.0])
+    head = ["t_s", "alpha_deg", "beta_deg", "gamma_deg", *RATE_COLUMNS, *BEFORE_COLUMNS]
+    rows = [",".join(head)] + [
+        ",".join(map(repr, [float(tk), 0.0, 0.0, 0.0, *[0.0] * 6, *jump.tolist()])) for tk in t
+    ]
+    path = tmp_path / "held.csv"
+    path.write_text("\n".join(rows) + "\n")
+    traj = load_csv(path)
+    rep = size_drive(mech, traj)
+
+    R, zero = traj.R, np.zeros((n, 3))
+    after = size_drive(mech, OrientationTrajectory(t, R, zero, zero, "after"))
+    before = size_drive(mech, OrientationTrajectory(t, R, zero, np.tile(jump, (n, 1)), "before"))
+    Ta, Tb = after.motor_torque, before.motor_torque
+    # the premise, by the torques: legs 1 and 2 worse before (leg 1 negative), leg 3 after
+    hold = Ta[0]
+    np.testing.assert_allclose(hold, hold[0], rtol=1e-9)  # the three legs alike at home
+    assert Tb[0, 0] < -1.5 * hold[0] and Tb[0, 1] > 1.5 * hold[1]
+    assert 0 < Tb[0, 2] < 0.9 * hold[2]
+    for i, side in enumerate((before, before, after)):
+        other = after if side is before else before
+        assert rep.axes[i] == side.axes[i]
+        assert rep.axes[i].torque_margin < 0.9 * other.axes[i].torque_margin
+    # the plotted torque: per sample and leg, the one of larger magnitude, sign kept
+    np.testing.assert_array_equal(np.abs(rep.motor_torque), np.maximum(np.abs(Ta), np.abs(Tb)))
+    assert np.all((rep.motor_torque == Ta) | (rep.motor_torque == Tb))
+    assert rep.motor_torque[0, 0] < 0
