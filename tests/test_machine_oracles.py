@@ -754,3 +754,29 @@ def test_the_acceleration_limit_holds_at_each_grid_point_from_both_sides() -> No
     after = d1[:-1, 0] * u + d2[:-1, 0] * x[:-1]
     assert np.abs(before).max() <= 1.0 + 1e-6 and np.abs(after).max() <= 1.0 + 1e-6
     assert max(np.abs(before).max(), np.abs(after).max()) >= 1.0 - 1e-6  # and it binds
+
+
+@pytest.mark.parametrize("k", [1e-6, 1e-12])
+def test_rows_multiplied_by_a_small_positive_factor_give_the_same_plan(k: float) -> None:
+    """x <= 0.25 and |u| <= 1 with every row times k > 0 (the same inequalities, as the tiny
+    rows of an axis that hardly moves): still x(s) = min(2 s, 0.25, 2 (1 - s)) by hand. The
+    braking row (-k u - k <= 0) has no positive coefficient at all."""
+    n = 101
+    s = np.linspace(0.0, 1.0, n)
+    ones, zeros = np.ones(n), np.zeros(n)
+    rows = Rows(
+        k * np.column_stack([zeros, ones, -ones]),
+        k * np.column_stack([ones / 0.25, zeros, zeros]),
+        -k * np.ones((n, 3)),
+        np.ones((n, 3), dtype=bool),
+        ("v", "acc", "acc"),
+        np.ones(3, dtype=np.intp),
+        np.full(n, 1e12),
+        ("none",) * n,
+        np.ones(n, dtype=np.intp),
+        np.zeros((n, 1), dtype=np.intp),
+    )
+    x, _ = solve_grid(rows, s)
+    assert x is not None
+    hand = np.minimum.reduce([2 * s, np.full(n, 0.25), 2 * (1 - s)])
+    np.testing.assert_allclose(x, hand, rtol=1e-5, atol=1e-6)
