@@ -188,3 +188,23 @@ def test_a_missing_trajectory_file_is_named_not_found(tmp_path) -> None:
     assert "missing.csv" in str(info.value) and "unknown" not in str(info.value)
     with pytest.raises(ValueError, match="unknown trajectory"):
         from_spec("paper-w")
+
+
+@pytest.mark.parametrize("n", [11, 21, 41, 101])
+def test_a_constant_rate_rotation_has_no_rate_error_from_its_round_off(n: int) -> None:
+    """0.5 rad/s about X, sampled: the rates are exact (omega = (0.5, 0, 0), omega_dot = 0)
+    but for round-off, so the estimated error is ~0, not the round-off divided by itself
+    (it came out 0.88-1.5 with an exact zero test, and sizing refused the file)."""
+    t = np.linspace(0.0, 0.4, n)
+    traj = from_rotations(t, rotation_xyz(0.5 * t, 0.0 * t, 0.0 * t))
+    np.testing.assert_allclose(traj.omega, np.tile([0.5, 0.0, 0.0], (n, 1)), atol=1e-9)
+    np.testing.assert_allclose(traj.omega_dot, 0.0, atol=1e-6)
+    assert traj.rate_error < 1e-3
+    # an acceleration well above the floor is still measured: 0.5 t^2 about X (exact
+    # omega_dot 1 rad/s^2) keeps its end-sample estimate, 3a/4 against a: 25 %
+    traj2 = from_rotations(t, rotation_xyz(0.5 * t**2, 0.0 * t, 0.0 * t))
+    assert traj2.rate_error == pytest.approx(0.25, rel=1e-3)
+    # and so does a slow one, 1e-6 rad/s^2 from 0.3 rad: far above the round-off floor
+    # (1e4 eps / dt^2 ~ 1e-8 rad/s^2 at dt = 4 ms), so not hidden under it
+    traj3 = from_rotations(t, rotation_xyz(0.3 + 0.5e-6 * t**2, 0.0 * t, 0.0 * t))
+    assert traj3.rate_error == pytest.approx(0.25, rel=1e-3)

@@ -204,9 +204,18 @@ def _finite_difference_rates(tt: FloatArray, Rs: FloatArray) -> tuple[FloatArray
     return omega, np.gradient(omega, tt, axis=0)
 
 
-def _relative_change(full: FloatArray, half: FloatArray) -> float:
-    """max |full - half| / max |full| over the samples both have (0 / 0 counts as 0)."""
-    scale = float(np.max(np.abs(full)))
+#: Rounding floor of finite-difference rates, in units of eps / dt (omega) and eps / dt^2
+#: (omega_dot): rotation entries are O(1), so log(R_{k+1} R_k^T) / dt carries an error of a
+#: few eps / dt and its gradient a few eps / dt^2; a scale below this many of them is noise.
+RATE_NOISE_FLOOR = 1e4
+
+
+def _relative_change(full: FloatArray, half: FloatArray, floor: float = 0.0) -> float:
+    """max |full - half| / max(max |full|, floor) over the samples both have (0 / 0 counts
+    as 0). ``floor`` is the rounding noise of the rates compared (their unit): a rate that
+    is zero but for round-off (a constant angular velocity's acceleration) does not make
+    its own noise the scale."""
+    scale = max(float(np.max(np.abs(full))), floor)
     diff = float(np.max(np.abs(full - half)))
     if scale == 0.0:
         return 0.0 if diff == 0.0 else math.inf
@@ -220,9 +229,11 @@ def from_rotations(t: ArrayLike, R: ArrayLike, name: str = "sampled") -> Orienta
     differences inside, one-sided at the ends); omega_dot from
     ``np.gradient`` of omega. Their error is estimated by doing the same on
     every other sample and comparing at the samples kept
-    (:attr:`OrientationTrajectory.rate_error`; ``inf`` below 5 samples): a
-    step in the acceleration (a bang-bang timing, the paper's linear ramps) is
-    smeared over the samples and shows up there. Use dense samples, or give
+    (:attr:`OrientationTrajectory.rate_error`; ``inf`` below 5 samples; a rate
+    within :data:`RATE_NOISE_FLOOR` eps / dt (eps / dt^2 for omega_dot) of zero counts
+    as zero, its round-off not as an error): a step in the acceleration (a
+    bang-bang timing, the paper's linear ramps) is smeared over the samples and
+    shows up there. Use dense samples, or give
     the rates (:func:`load_csv` reads them from a file's own columns).
     """
     tt = _times(t)
@@ -235,7 +246,11 @@ def from_rotations(t: ArrayLike, R: ArrayLike, name: str = "sampled") -> Orienta
     error = math.inf
     if len(tt) >= 5:
         w2, wd2 = _finite_difference_rates(tt[::2], Rs[::2])
-        error = max(_relative_change(omega[::2], w2), _relative_change(omega_dot[::2], wd2))
+        eps_dt = RATE_NOISE_FLOOR * np.finfo(float).eps / float(np.min(np.diff(tt)))
+        error = max(
+            _relative_change(omega[::2], w2, eps_dt),
+            _relative_change(omega_dot[::2], wd2, eps_dt / float(np.min(np.diff(tt)))),
+        )
     return OrientationTrajectory(tt, Rs, omega, omega_dot, name, error)
 
 
