@@ -318,6 +318,8 @@ def test_the_binding_limit_and_axis_are_the_largest_utilisation_axes_counted_fro
     assert any(np.any(before[k] != after[k]) for k in before)
     for k in before:
         assert np.all(pl.utilisation[k] >= before[k]) and np.all(pl.utilisation[k] >= after[k])
+
+
 def test_the_torque_utilisation_at_rest_is_over_the_drivers_peak_current_torque() -> None:
     """The paper's machine with its driver set to the rated 2 A as RMS (peak 2 sqrt 2 A).
     At the path's start (x = 0) the motors stand still; the 17HS19-2004S1's pull-out

@@ -253,6 +253,8 @@ def test_axis_record_edges_by_hand(mech, traj) -> None:
     assert still.axes[0].torque_margin == math.inf and still.axes[0].passed
     with pytest.raises(ValueError, match="not finite along the motion"):
         size_axes(t, z, z, z, np.where(t[:, None] > 0.5, np.nan, f), [ax])
+
+
 # ---------------------------------------------------------------- rates estimated from samples
 
 

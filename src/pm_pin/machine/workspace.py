@@ -350,9 +350,7 @@ def _map_chain(engine: ChainEngine, sl: Slice, T: FloatArray, kmax: float) -> Sl
         c[t1] = Cause.TYPE1_SINGULARITY
         qp = Qs[:, pidx]
         c[np.any(qp < plo - 1e-9, axis=1) | np.any(qp > phi + 1e-9, axis=1)] = Cause.JOINT_LIMIT
-        c[np.any(qa < lo - 1e-12, axis=1) | np.any(qa > hi + 1e-12, axis=1)] = (
-            Cause.ACTUATOR_RANGE
-        )
+        c[np.any(qa < lo - 1e-12, axis=1) | np.any(qa > hi + 1e-12, axis=1)] = Cause.ACTUATOR_RANGE
         cause[~solved] = Cause.NO_ASSEMBLY
         cause[solved] = c
         act[solved], k1[solved], k2[solved] = qa, c1, c2
