@@ -240,3 +240,29 @@ def test_singular_values_of_a_matrix_with_an_infinite_entry_are_nan() -> None:
     sv = singular_values(A)
     assert np.all(np.isnan(sv[0])) and np.all(np.isnan(sv[2]))
     np.testing.assert_allclose(sv[1], [3.0, 2.0], rtol=1e-15)
+
+
+@pytest.mark.parametrize("gamma", [2e-13, 1e-12, 3e-12])
+def test_singular_values_of_two_columns_at_a_tiny_angle_by_hand(gamma: float) -> None:
+    """A = [[1, g], [0, 1]] (and in a 3 x 3 with a third, orthogonal column): A^T A =
+    [[1, g], [g, 1 + g^2]], so sigma^2 = 1 + g^2 / 2 +- g sqrt(1 + g^2 / 4) by hand,
+    sigma = 1 +- g / 2 to first order. Columns this close to orthogonal must still be
+    rotated: their norms (both 1) are off by g / 2 = hundreds of eps."""
+    A = np.array([[[1.0, gamma], [0.0, 1.0]]])
+    root = gamma * np.sqrt(1.0 + gamma**2 / 4.0)
+    want = np.sqrt(1.0 + gamma**2 / 2.0 + np.array([root, -root]))
+    np.testing.assert_allclose(singular_values(A)[0], want, rtol=4e-16)
+    B = np.zeros((1, 3, 3))
+    B[0, :2, :2] = A[0]
+    B[0, 2, 2] = 0.5
+    np.testing.assert_allclose(singular_values(B)[0], [*want, 0.5], rtol=4e-16)
+
+
+def test_singular_values_of_a_single_row_or_column_with_an_infinite_entry_are_nan() -> None:
+    """One value (min(r, c) = 1): with an infinite entry it is NaN, not inf (its norm
+    would be inf: the documented rule is NaN for any non-finite entry); finite ones are
+    the vector's norm, 5 for (3, 4)."""
+    for A in (np.array([[[np.inf, 1.0]]]), np.array([[[1.0], [-np.inf]]])):
+        assert np.isnan(singular_values(A)).all()
+    assert singular_values(np.array([[[3.0, 4.0]], [[3.0, -4.0]]])).tolist() == [[5.0], [5.0]]
+    assert singular_values(np.array([[[3.0], [4.0]]])).tolist() == [[5.0]]

@@ -318,3 +318,61 @@ def test_the_binding_limit_and_axis_are_the_largest_utilisation_axes_counted_fro
     assert any(np.any(before[k] != after[k]) for k in before)
     for k in before:
         assert np.all(pl.utilisation[k] >= before[k]) and np.all(pl.utilisation[k] >= after[k])
+
+
+def _z_line() -> tuple[Machine, object]:
+    """The delta's pure Z line: every carriage moves alike and its rods keep their angle,
+    so the carriages' static force is the same all along it."""
+    m = machine("kossel_delta")
+    p0, R0 = m.task_to_pose(m.home_task)
+    return m, path_from_word("line", m.task, p0, R0, delta=[0.0, 0.0, 0.05])
+
+
+def test_the_step_rate_utilisation_is_speed_times_steps_per_metre_by_hand() -> None:
+    """Default stepgen: 1e9 / (25 us + 25 us) = 20000 steps/s; a carriage's belt (2 mm x
+    20 teeth = 40 mm a turn) under a 200-step motor at 16 microsteps: 80000 steps/m. The
+    Z line binds on that rate: carriages at 0.25 m/s x (1 - guard), utilisation 0.998."""
+    m, path = _z_line()
+    pl = plan_machine(m, path, grid=60, limits="drive")  # type: ignore[arg-type]
+    assert m.actuators[0].drive.motor.full_steps == 200
+    steps_per_m, rate = 200 * 16 / (2e-3 * 20), 1e9 / (2 * 25_000)
+    v = np.abs(pl.axes.velocity(pl.x))
+    assert np.max(v) == pytest.approx(rate / steps_per_m * (1 - 0.002), rel=1e-6)
+    util = pl.utilisation["step rate"]
+    assert np.max(util) == pytest.approx(0.998, rel=1e-6)
+    assert np.all(util >= v * steps_per_m / rate * (1 - 1e-9))  # max of the two sides
+    assert pl.binding.count("step rate") > len(pl.s) // 2
+
+
+def test_the_torque_utilisation_carries_the_safety_factor() -> None:
+    """Safety factor 5: torque binds (at factor 1 it peaks at 0.26 of pull-out there), at
+    the guard: demand x 5 / pull-out = 0.998, as the sizing with the same factor (another
+    code path) finds it: margin 1 / 0.998."""
+    m, path = _z_line()
+    pl = plan_machine(m, path, grid=60, limits="drive", safety_factor=5.0)  # type: ignore[arg-type]
+    assert "torque" in pl.binding
+    peak = float(np.max(pl.utilisation["torque"]))
+    assert peak == pytest.approx(0.998, rel=1e-6)
+    rep = size_machine(m, pl.trajectory(1501), safety_factor=5.0)
+    assert 1.0 / rep.margin == pytest.approx(peak, rel=1e-3)
+
+
+def test_a_pose_the_motor_cannot_hold_at_rest_is_refused_at_the_hand_threshold() -> None:
+    """At rest the motor gives its standstill torque T_H / sqrt 2 = 0.59 / sqrt 2 N m (the
+    driver's peak current is the rated one); the planner refuses the path when safety x
+    the static torque (from sizing the path held still: another code path) exceeds
+    (1 - guard) of that, and plans it 5 % below."""
+    from pm_pin.machine.protocol import InfeasibleMotion, PoseMotion
+
+    m, path = _z_line()
+    assert m.actuators[0].drive.motor.holding_torque == 0.59
+    pp = path.evaluate(np.linspace(0.0, 1.0, 5))  # type: ignore[attr-defined]
+    z = np.zeros((5, 3))
+    still = TaskTrajectory(np.linspace(0.0, 1.0, 5), PoseMotion(pp.position, pp.R, z, z, z, z), "")
+    T_static = float(np.max(np.abs(size_machine(m, still, safety_factor=1.0).motor_torque)))
+    critical = (1 - 0.002) * (0.59 / np.sqrt(2.0)) / T_static
+    with pytest.raises(InfeasibleMotion) as info:
+        plan_machine(m, path, grid=30, limits="drive", safety_factor=1.05 * critical)  # type: ignore[arg-type]
+    assert info.value.reason == "static_torque" and "motor 1" in str(info.value)
+    pl = plan_machine(m, path, grid=30, limits="drive", safety_factor=0.95 * critical)  # type: ignore[arg-type]
+    assert pl.duration > 0.0
