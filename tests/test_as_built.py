@@ -140,7 +140,7 @@ def test_closed_form_agrees_with_pinocchio_on_the_as_built_urdf(rng: np.random.G
     for k in range(len(R)):
         q = cm.ik(R[k])
         assert np.abs(cm.travels(q) - s[k]).max() < 1e-10
-        qf = cm.fk(s[k], guess=q)
+        qf = cm.fk_travels(s[k], guess=q)
         assert angle_between(cm.platform_rotation(qf), R[k]) < 1e-10
     # the rods have their own lengths and the centre joint sits where it was built
     g = mech.geometry

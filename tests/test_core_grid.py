@@ -266,3 +266,28 @@ def test_singular_values_of_a_single_row_or_column_with_an_infinite_entry_are_na
         assert np.isnan(singular_values(A)).all()
     assert singular_values(np.array([[[3.0, 4.0]], [[3.0, -4.0]]])).tolist() == [[5.0], [5.0]]
     assert singular_values(np.array([[[3.0], [4.0]]])).tolist() == [[5.0]]
+
+
+def test_singular_values_near_the_ends_of_the_double_range() -> None:
+    """Finite entries near the largest and smallest doubles: the values by hand
+    (a diagonal's are its magnitudes; [[a, b]] has one, hypot(a, b)), neither overflowed
+    to inf or NaN nor underflowed to 0 (within the documented 1e-150 of the largest);
+    and a power-of-two scaling of an in-range matrix scales its values exactly (the
+    scaling inside is exact, so nothing else changes)."""
+    cases = [
+        (np.array([[1e200, 1.0]]), [1e200]),
+        (np.diag([1e200, 1e60]), [1e200, 1e60]),
+        (np.diag([1e-200, 1e-200]), [1e-200, 1e-200]),
+        (np.diag([-3e-300, 2e-300]), [3e-300, 2e-300]),
+        (np.array([[3e250], [4e250]]), [5e250]),
+    ]
+    for A, want in cases:
+        np.testing.assert_allclose(singular_values(A[None])[0], want, rtol=4e-16)
+    # the documented range: a value 1e-200 of the largest is below it and comes out 0
+    assert list(singular_values(np.diag([1e200, 1.0])[None])[0]) == [1e200, 0.0]
+    rng = np.random.default_rng(7)
+    B = rng.standard_normal((5, 4, 4))
+    for k in (-600, 600):
+        np.testing.assert_array_equal(
+            singular_values(np.ldexp(B, k)), np.ldexp(singular_values(B), k)
+        )

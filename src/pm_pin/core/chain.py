@@ -925,7 +925,10 @@ def singular_values(A: ArrayLike) -> FloatArray:
     each value's error a few eps relative to that value wherever the matrix's
     ill-conditioning comes from the scaling of its columns, where numpy's SVD
     (bidiagonalisation) errs by ~eps times the largest value on every value. NaN for a
-    matrix with a non-finite entry.
+    matrix with a non-finite entry. Each matrix is scaled by the power of two of its
+    largest entry first (exact), so any finite entries are taken; the sweeps work on
+    squared norms, so a value below ~1e-150 of the largest comes out 0 (its matrix's
+    condition number inf), as numpy's does below ~1e-16 of it.
 
     Raises:
         InvalidArgument: A not (N, r, c).

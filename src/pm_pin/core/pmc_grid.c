@@ -212,13 +212,23 @@ PMC_API int pmc_singular_values(int n, int r, int c, const double *A, double *wo
                 out[j] = NAN;
             continue;
         }
+        /* scaled by the power of two e of the largest entry (|entries| <= 1): the squared
+         * norms neither overflow nor underflow for entries near the ends of the double
+         * range, and, the scaling being exact, in-range results are the same to the bit */
+        double amax = 0.0;
+        int e = 0;
+        for (int i = 0; i < r * c; ++i)
+            amax = fabs(As[i]) > amax ? fabs(As[i]) : amax;
+        if (amax > 0.0)
+            frexp(amax, &e);
         double *W = work + (size_t)p * p, *V = work;
         if (r >= c) { /* the columns, each contiguous */
             for (int i = 0; i < r; ++i)
                 for (int j = 0; j < c; ++j)
-                    W[(size_t)j * r + i] = As[(size_t)i * c + j];
+                    W[(size_t)j * r + i] = ldexp(As[(size_t)i * c + j], -e);
         } else { /* the rows are the vectors */
-            memcpy(W, As, (size_t)r * c * sizeof(double));
+            for (int i = 0; i < r * c; ++i)
+                W[i] = ldexp(As[i], -e);
         }
         /* first R of a pivoted QR (Drmac and Veselic's preconditioner): the rows of R,
          * graded by the pivoting, are near orthogonal already and the sweeps on them
@@ -242,7 +252,7 @@ PMC_API int pmc_singular_values(int n, int r, int c, const double *A, double *wo
         if (rotated)
             ++unconverged;
         for (int j = 0; j < p; ++j)
-            out[j] = sqrt(out[j]);
+            out[j] = ldexp(sqrt(out[j]), e);
         for (int j = 1; j < p; ++j) { /* insertion sort, descending */
             double v = out[j];
             int i = j - 1;
