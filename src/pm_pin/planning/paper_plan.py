@@ -50,8 +50,7 @@ from pm_pin.planning.constraints import (
 from pm_pin.planning.feasibility import DEFAULT_MAX_CONDITION, _xyz_deg, check_poses
 from pm_pin.planning.limits.base import FloatArray
 from pm_pin.planning.path import OrientationPath, PathSamples
-from pm_pin.planning.timing import from_grid
-from pm_pin.planning.topp import Plan, _grid_utilisation, _speed_caps
+from pm_pin.planning.topp import Plan, _plan_on_grid
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
@@ -207,12 +206,6 @@ def plan_from_machine(
 
     ap, s, x = mp.axes, mp.s, mp.x
     pd = PathDynamics(samples, ap.position, ap.d1, ap.d2, ap.force_u, ap.force_x, ap.force_0)
-    optimal = from_grid(path, s, x)
-    u = optimal.s_ddot[:-1]
-    util = _grid_utilisation(pd, lim, u, x)
-    flat = np.stack(list(util.values())).transpose(1, 0, 2).reshape(len(s), -1)
-    which = np.argmax(flat, axis=1)
-    names = list(util)
     d = lim.drive
     lims = machine_limits(
         machine, lim.name, d.stepgen, d.safety_factor, d.rail_viscous, d.rail_coulomb
@@ -220,22 +213,4 @@ def plan_from_machine(
     torque = next(t for t in lims if isinstance(t, Torque))
     speed = torque.motor_speed_per_rate(ap.d1) * np.sqrt(x)[:, None]
     _, upper = solve_grid(build(ap, lims, lim.guard, Relinearisation(speed * 1.01 + 1e-9)), s)
-    timing = optimal
-    if max_jerk is not None:
-        from pm_pin.planning.jerk import limit_jerk
-
-        timing = limit_jerk(mech, optimal, lim, max_jerk)
-    return Plan(
-        timing=timing,
-        optimal=optimal,
-        limits=lim,
-        dynamics=pd,
-        x=x,
-        u=u,
-        utilisation=util,
-        binding=tuple(names[k // 3] for k in which),
-        binding_axis=(which % 3 + 1).astype(np.intp),
-        controllable=np.sqrt(np.maximum(np.nan_to_num(upper, nan=0.0), 0.0)),
-        speed_caps=_speed_caps(pd, lim),
-        passes=mp.passes,
-    )
+    return _plan_on_grid(mech, path, pd, lim, s, x, upper, mp.passes, max_jerk)

@@ -348,11 +348,30 @@ def time_optimal(
         else:
             margins.pop(0)  # no better: a tighter margin
     _, x, upper, rows = best
+    return _plan_on_grid(mech, path, pd, lim, s, x, upper, passes, max_jerk)
+
+
+def _plan_on_grid(
+    mech: Mechanism,
+    path: OrientationPath,
+    pd: PathDynamics,
+    lim: PlanLimits,
+    s: FloatArray,
+    x: FloatArray,
+    upper: FloatArray,
+    passes: int,
+    max_jerk: float | None,
+) -> Plan:
+    """The :class:`Plan` of the timing ``x`` = s'^2 [1/s^2] on the grid ``s`` [-] of
+    ``path``: its timed path, utilisation and binding limit per grid point, speed caps,
+    the controllable bound from ``upper`` (its x's upper end) and, with ``max_jerk``
+    [m/s^3], the jerk-limited timing. Shared by :func:`time_optimal` and the machine
+    path's adapter (:mod:`pm_pin.planning.paper_plan`)."""
     optimal = from_grid(path, s, x)
     u = optimal.s_ddot[:-1]
     util = _grid_utilisation(pd, lim, u, x)
     stacked = np.stack(list(util.values()))  # (kinds, N, 3)
-    flat = stacked.transpose(1, 0, 2).reshape(n, -1)
+    flat = stacked.transpose(1, 0, 2).reshape(len(s), -1)
     which = np.argmax(flat, axis=1)
     names = list(util)
     binding = tuple(names[k // 3] for k in which)
