@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from pm_pin.drive import Drive
-from pm_pin.drive.axis_sizing import size_axes
 from pm_pin.machine.engines import PaperEngine
 from pm_pin.machine.model import Machine
-from pm_pin.machine.moves import paper_rotation
+from pm_pin.machine.moves import TaskTrajectory, paper_rotation
 from pm_pin.machine.protocol import PoseMotion
+from pm_pin.machine.size import size_machine
 from pm_pin.machine.sizing import size_drive
 from pm_pin.machine.workspace import Cause, Slice, map_slice, task_poses
 from pm_pin.planning import time_optimal
@@ -49,19 +49,14 @@ def test_size_through_the_machine_file_drives_equals_pm_pin_size(mech, machine) 
     drive = Drive()
     traj = paper_motion("y", duration_s=0.5, samples=101, profile="smooth")
     old = size_drive(mech, traj, drive)
-    eng = PaperEngine(mech)
     z = np.zeros((len(traj.t), 3))
-    mo = eng.motion(PoseMotion(z, traj.R, z, traj.omega, z, traj.omega_dot))
-    new = size_axes(
-        traj.t,
-        mo.position,
-        mo.rate,
-        mo.acceleration,
-        mo.effort,
-        [a.drive for a in machine.actuators],
-        effective_inertia=eng.effective_inertia(),
+    task = TaskTrajectory(traj.t, PoseMotion(z, traj.R, z, traj.omega, z, traj.omega_dot), "y")
+    new = size_machine(
+        machine,
+        task,
         stepgen=drive.stepgen,
         safety_factor=drive.safety_factor,
+        engine=PaperEngine(mech),  # type: ignore[arg-type]
     )
     for a, b in zip(old.axes, new.axes, strict=True):
         assert b.torque_margin == pytest.approx(a.torque_margin, rel=1e-9)

@@ -32,10 +32,11 @@ def row(name: str, old: float, new: float) -> None:
 
 def compare_size() -> None:
     from pm_pin.drive import Drive
-    from pm_pin.drive.axis_sizing import size_axes
     from pm_pin.machine.engines import PaperEngine
     from pm_pin.machine.model import Machine
+    from pm_pin.machine.moves import TaskTrajectory
     from pm_pin.machine.protocol import PoseMotion
+    from pm_pin.machine.size import size_machine
     from pm_pin.machine.sizing import size_drive
     from pm_pin.psus.mechanism import Mechanism
     from pm_pin.trajectory import paper_motion
@@ -43,22 +44,17 @@ def compare_size() -> None:
     mech, drive = Mechanism(), Drive()
     traj = paper_motion("xyz", profile="smooth")
     old = size_drive(mech, traj, drive)
-    eng = PaperEngine(mech)
     m = Machine.load(ROOT / "machines/psus_paper/psus_paper.toml")
     z = np.zeros((len(traj.t), 3))
-    mo = eng.motion(PoseMotion(z, traj.R, z, traj.omega, z, traj.omega_dot))
-    new = size_axes(
-        traj.t,
-        mo.position,
-        mo.rate,
-        mo.acceleration,
-        mo.effort,
-        [a.drive for a in m.actuators],
-        effective_inertia=eng.effective_inertia(),
+    task = TaskTrajectory(traj.t, PoseMotion(z, traj.R, z, traj.omega, z, traj.omega_dot), "xyz")
+    new = size_machine(
+        m,
+        task,
         stepgen=drive.stepgen,
         safety_factor=drive.safety_factor,
+        engine=PaperEngine(mech),  # type: ignore[arg-type]
     )
-    print("size (paper-xyz, smooth): size_drive vs size_axes on PaperEngine + psus_paper drives")
+    print("size (paper-xyz, smooth): size_drive vs size_machine on PaperEngine + psus_paper")
     for a, b in zip(old.axes, new.axes, strict=True):
         row(f"axis {a.axis} torque margin", a.torque_margin, b.torque_margin)
         row(f"axis {a.axis} peak force N", a.peak_effort, b.peak_effort)
