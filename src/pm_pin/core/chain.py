@@ -718,6 +718,27 @@ class CoreChain:
         )  # fmt: skip
         return self._batch_result(q[:n], reps[:n])
 
+    def _ik_tasks(
+        self,
+        frame: str | tuple[int, ArrayLike],
+        P: FloatArray | None,
+        R: FloatArray | None,
+        n: int,
+    ) -> tuple[np.ndarray, int]:
+        """The compiled core's task records of ``n`` IK targets of ``frame`` (max(n, 1) of
+        them): positions ``P`` (n, 3) [m] and/or rotations ``R`` (n, 3, 3), and the
+        frame's joint index."""
+        joint, placement = self._frame(frame)
+        tasks = np.zeros(max(n, 1), _TASK_DTYPE)
+        tasks["kind"] = _TASKS[(P is not None, R is not None)]
+        tasks["joint"] = joint
+        tasks["frame"] = placement
+        if P is not None:
+            tasks["position"][:n] = P
+        if R is not None:
+            tasks["rotation"][:n] = R.reshape(-1, 9)
+        return tasks, joint
+
     def ik_batch(
         self,
         frame: str | tuple[int, ArrayLike],
@@ -739,15 +760,7 @@ class CoreChain:
         if len(sizes) != 1:
             raise InvalidArgument("positions, rotations", "give N positions and/or N rotations")
         n = sizes.pop()
-        joint, placement = self._frame(frame)
-        tasks = np.zeros(max(n, 1), _TASK_DTYPE)
-        tasks["kind"] = _TASKS[(P is not None, R is not None)]
-        tasks["joint"] = joint
-        tasks["frame"] = placement
-        if P is not None:
-            tasks["position"][:n] = P
-        if R is not None:
-            tasks["rotation"][:n] = R.reshape(-1, 9)
+        tasks, joint = self._ik_tasks(frame, P, R, n)
         g, stride = self._batch_guesses(guess, n)
         q = np.empty((max(n, 1), self.nq))
         reps = np.zeros(max(n, 1), _REPORT_DTYPE)
@@ -803,15 +816,12 @@ class CoreChain:
         ):
             raise InvalidArgument("positions, rotations", "must share one (nrow, ncol) grid")
         n = nrow * ncol
-        joint, placement = self._frame(frame)
-        tasks = np.zeros(max(n, 1), _TASK_DTYPE)
-        tasks["kind"] = _TASKS[(P is not None, R is not None)]
-        tasks["joint"] = joint
-        tasks["frame"] = placement
-        if P is not None:
-            tasks["position"][:n] = P.reshape(-1, 3)
-        if R is not None:
-            tasks["rotation"][:n] = R.reshape(-1, 9)
+        tasks, joint = self._ik_tasks(
+            frame,
+            None if P is None else P.reshape(-1, 3),
+            None if R is None else R.reshape(-1, 3, 3),
+            n,
+        )
         g = self._checked(self._guess(guess), (self.nq,), "guess")
         q = np.empty((max(n, 1), self.nq))
         reps = np.zeros(max(n, 1), _REPORT_DTYPE)
