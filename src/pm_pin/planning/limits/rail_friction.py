@@ -28,7 +28,7 @@ from pm_pin import validate
 from pm_pin.drive.transmission import AxisDrive
 from pm_pin.planning.constraints import _directions
 from pm_pin.planning.limits.base import FloatArray, LimitContext, RowBlock
-from pm_pin.planning.limits.torque import Torque, coefficients
+from pm_pin.planning.limits.torque import Torque, torque_pieces
 
 
 class RailFrictionTorque(Torque):
@@ -88,25 +88,15 @@ class RailFrictionTorque(Torque):
         out: list[RowBlock] = []
         for i, (d, bands) in enumerate(zip(self.drives, self.bands, strict=True)):
             band = np.zeros_like(bands_of[i]) if st.outer else bands_of[i]
-            G = bands.t0[band] * keep / sf
-            K = bands.k[band] * keep / sf
-            kp, km, drag, inertia = coefficients(d)
-            Lu, Lx = inertia * p.d1[:, i], inertia * p.d2[:, i]
-            wx = K * cw[:, i] ** 2
-            for j, sgn in enumerate((1.0, -1.0, 0.0)):
+            for j, sgn, sigma, k, extra, drag, G, a, b in torque_pieces(
+                d, bands, band, keep, sf, p, i, cw
+            ):
                 F0 = p.force_0[:, i] + self.coulomb * sgn
-                if sgn == 0.0:
-                    pieces = [(1.0, kp, drag), (-1.0, kp, drag)]
-                else:
-                    pieces = [(sgn, kp, 0.0), (sgn, km, 0.0), (-sgn, km, 0.0)]
-                for sigma, k, extra in pieces:
-                    a = sigma * (k * p.force_u[:, i] + Lu)
-                    b = sigma * (k * p.force_x[:, i] + Lx) + wx
-                    c = sigma * (k * F0 + drag * sgn) + extra - G
-                    gamma = sigma * sgn * k * self.viscous * ad1[:, i]
-                    if self.viscous > 0 and sgn != 0.0:
-                        up = gamma > 0  # friction pushes this row towards its limit
-                        b = b + np.where(up, gamma / (2.0 * sq0), 0.0)
-                        c = c + np.where(up, gamma * sq0 / 2.0, 0.0)
-                    out.append(RowBlock(a / G, b / G, c / G, dirs[:, i, j], self.name, i + 1))
+                c = sigma * (k * F0 + drag * sgn) + extra - G
+                gamma = sigma * sgn * k * self.viscous * ad1[:, i]
+                if self.viscous > 0 and sgn != 0.0:
+                    up = gamma > 0  # friction pushes this row towards its limit
+                    b = b + np.where(up, gamma / (2.0 * sq0), 0.0)
+                    c = c + np.where(up, gamma * sq0 / 2.0, 0.0)
+                out.append(RowBlock(a / G, b / G, c / G, dirs[:, i, j], self.name, i + 1))
         return out, cap

@@ -18,6 +18,7 @@ may turn or rest between grid points).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,7 +27,7 @@ from pm_pin.drive.screw import LeadScrew
 from pm_pin.drive.transmission import AxisDrive
 from pm_pin.planning.constraints import _directions
 from pm_pin.planning.envelope import TorqueBands, _cached_bands
-from pm_pin.planning.limits.base import FloatArray, Limit, LimitContext, RowBlock
+from pm_pin.planning.limits.base import AxisPath, FloatArray, Limit, LimitContext, RowBlock
 
 
 def top_motor_speed(drive: AxisDrive, max_step_rate: float) -> float:
@@ -43,6 +44,39 @@ def coefficients(drive: AxisDrive) -> tuple[float, float, float, float]:
     km = tr.lead * back / (2.0 * math.pi)
     inertia = (drive.motor.rotor_inertia + tr.inertia) * 2.0 * math.pi / tr.lead
     return kp, km, drag, inertia
+
+
+def torque_pieces(
+    d: AxisDrive,
+    bands: TorqueBands,
+    band: NDArray[np.intp],
+    keep: float,
+    sf: float,
+    p: AxisPath,
+    i: int,
+    cw: FloatArray,
+) -> Iterator[tuple[int, float, float, float, float, float, FloatArray, FloatArray, FloatArray]]:
+    """The pieces of axis ``i``'s torque rows (module docstring): for each direction ``j``
+    of sign ``sgn`` (+1, -1, 0: at rest) and each of its pieces (sign ``sigma``, screw
+    factor ``k`` driving or back-driven, torque ``extra`` [N m]), with the axis's ``drag``
+    [N m], its available torque ``G`` [N m] (the band's holding torque times the limits'
+    ``keep`` over the safety factor ``sf``) and the row's ``a``, ``b`` (its x coefficient with
+    the speed term: ``cw`` [rad/s per unit path rate] the motor speed per path rate).
+    The constant term is the caller's (rail friction adds its own)."""
+    G = bands.t0[band] * keep / sf
+    K = bands.k[band] * keep / sf
+    kp, km, drag, inertia = coefficients(d)
+    Lu, Lx = inertia * p.d1[:, i], inertia * p.d2[:, i]
+    wx = K * cw[:, i] ** 2
+    for j, sgn in enumerate((1.0, -1.0, 0.0)):
+        if sgn == 0.0:
+            pieces = [(1.0, kp, drag), (-1.0, kp, drag)]
+        else:
+            pieces = [(sgn, kp, 0.0), (sgn, km, 0.0), (-sgn, km, 0.0)]
+        for sigma, k, extra in pieces:
+            a = sigma * (k * p.force_u[:, i] + Lu)
+            b = sigma * (k * p.force_x[:, i] + Lx) + wx
+            yield j, sgn, sigma, k, extra, drag, G, a, b
 
 
 class Torque(Limit):
@@ -105,19 +139,9 @@ class Torque(Limit):
                         (bands.speed[band] / np.where(cw[:, i] > 0, cw[:, i], 1)) ** 2,
                         np.inf,
                     )
-            G = bands.t0[band] * keep / sf
-            K = bands.k[band] * keep / sf
-            kp, km, drag, inertia = coefficients(d)
-            Lu, Lx = inertia * p.d1[:, i], inertia * p.d2[:, i]
-            wx = K * cw[:, i] ** 2
-            for j, sgn in enumerate((1.0, -1.0, 0.0)):
-                if sgn == 0.0:
-                    pieces = [(1.0, kp, drag), (-1.0, kp, drag)]
-                else:
-                    pieces = [(sgn, kp, 0.0), (sgn, km, 0.0), (-sgn, km, 0.0)]
-                for sigma, k, extra in pieces:
-                    a = sigma * (k * p.force_u[:, i] + Lu)
-                    b = sigma * (k * p.force_x[:, i] + Lx) + wx
-                    c = sigma * k * p.force_0[:, i] + sigma * drag * sgn + extra - G
-                    out.append(RowBlock(a / G, b / G, c / G, dirs[:, i, j], self.name, i + 1))
+            for j, sgn, sigma, k, extra, drag, G, a, b in torque_pieces(
+                d, bands, band, keep, sf, p, i, cw
+            ):
+                c = sigma * k * p.force_0[:, i] + sigma * drag * sgn + extra - G
+                out.append(RowBlock(a / G, b / G, c / G, dirs[:, i, j], self.name, i + 1))
         return out, cap
