@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterator
 from typing import Any
 
 #: Workspace settings that make one evaluation ~0.1 s (a coarse map and loose bisections).
@@ -33,3 +34,17 @@ def small_spec(**sections: Any) -> dict[str, Any]:
     out = copy.deepcopy(_SMALL)
     out.update(copy.deepcopy(sections))
     return out
+
+
+def local_dask_client() -> Iterator[Any]:
+    """A Dask client of a local cluster of two single-threaded worker processes, closed
+    (cluster too) when the generator resumes: the body of the Dask tests' fixtures."""
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+    )
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import tomli_w
-from study_helpers import FAST_WORKSPACE, small_spec
+from study_helpers import FAST_WORKSPACE, local_dask_client, small_spec
 
 import pm_pin
 from pm_pin.cli import main
@@ -46,15 +46,7 @@ SPEC = StudySpec.from_dict(small_spec())
 
 @pytest.fixture(scope="module")
 def client():
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-    )
-    client = Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+    yield from local_dask_client()
 
 
 @pytest.fixture(scope="module")

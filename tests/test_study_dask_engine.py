@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from study_helpers import local_dask_client
 
 import pm_pin
 from pm_pin.errors import InvalidArgument
@@ -33,15 +34,7 @@ pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
 def client() -> Iterator[Any]:
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-    )
-    client = Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+    yield from local_dask_client()
 
 
 # ---------------------------------------------------------------- the resubmit limit
