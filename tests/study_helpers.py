@@ -36,13 +36,14 @@ def small_spec(**sections: Any) -> dict[str, Any]:
     return out
 
 
-def local_dask_client() -> Iterator[Any]:
-    """A Dask client of a local cluster of two single-threaded worker processes, closed
-    (cluster too) when the generator resumes: the body of the Dask tests' fixtures."""
+def local_dask_client(n_workers: int = 2) -> Iterator[Any]:
+    """A Dask client of a local cluster of ``n_workers`` single-threaded worker processes
+    (each under its nanny), closed (cluster too) when the generator resumes: the body of
+    the Dask tests' fixtures."""
     from dask.distributed import Client, LocalCluster
 
     cluster = LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
     )
     client = Client(cluster)
     yield client

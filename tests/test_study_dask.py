@@ -112,15 +112,7 @@ def test_a_killed_worker_loses_no_row_and_duplicates_none(
 @pytest.fixture(scope="module")
 def lone_client():
     """One worker process under its nanny (as plain ``dask worker`` runs it)."""
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0"
-    )
-    client = Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+    yield from local_dask_client(n_workers=1)
 
 
 def test_the_only_worker_killed_comes_back_and_the_study_finishes(
