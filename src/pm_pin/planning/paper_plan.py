@@ -35,7 +35,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pm_pin import validate
 from pm_pin.drive.drive import Drive
 from pm_pin.drive.limits import JointLimits
 from pm_pin.drive.transmission import AxisDrive
@@ -47,10 +46,10 @@ from pm_pin.planning.constraints import (
     PlanLimits,
     plan_limits,
 )
-from pm_pin.planning.feasibility import DEFAULT_MAX_CONDITION, _xyz_deg, check_poses
+from pm_pin.planning.feasibility import DEFAULT_MAX_CONDITION, _xyz_deg
 from pm_pin.planning.limits.base import FloatArray
 from pm_pin.planning.path import OrientationPath, PathSamples
-from pm_pin.planning.topp import Plan, _plan_on_grid
+from pm_pin.planning.topp import Plan, _checked_poses, _plan_on_grid
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
@@ -157,13 +156,8 @@ def plan_paper(
 
     lim = plan_limits(drive, limits, joints, guard)
     d = lim.drive
-    n = validate.integer(grid, "grid", lo=10, hi=100_000)
-    kappa = validate.positive(max_condition, "max_condition")
-    if not isinstance(path, OrientationPath):
-        raise TypeError(f"path must be an OrientationPath, got {type(path).__name__}")
-    s = np.linspace(0.0, 1.0, n)
-    samples = path.evaluate(s)
-    check_poses(mech, samples, lim, kappa)
+    s, samples = _checked_poses(mech, path, lim, grid, max_condition)
+    n = len(s)
     machine = paper_machine(mech, d, lim.joints)
     eng = PaperEngine(mech)
     task_path = OrientationTaskPath(path, eng.home_pose()[0])

@@ -59,7 +59,7 @@ from pm_pin.planning.feasibility import (
     check_poses,
     check_static,
 )
-from pm_pin.planning.path import OrientationPath
+from pm_pin.planning.path import OrientationPath, PathSamples
 from pm_pin.planning.timing import TimedPath, from_grid
 from pm_pin.planning.toppra_adapter import solve_grid
 from pm_pin.trajectory import OrientationTrajectory
@@ -275,6 +275,23 @@ def _ensure_rest_feasible(
     return rows  # pragma: no cover - band 0 is the holding torque, which check_static passed
 
 
+def _checked_poses(
+    mech: Mechanism, path: OrientationPath, lim: PlanLimits, grid: int, max_condition: float
+) -> tuple[FloatArray, PathSamples]:
+    """The grid s [-] of ``grid`` points on ``path`` and its poses, checked
+    (:func:`~pm_pin.planning.feasibility.check_poses`, condition numbers up to
+    ``max_condition``): the arguments' checks of :func:`time_optimal` and
+    :func:`~pm_pin.planning.paper_plan.plan_paper`."""
+    n = validate.integer(grid, "grid", lo=10, hi=100_000)
+    kappa = validate.positive(max_condition, "max_condition")
+    if not isinstance(path, OrientationPath):
+        raise TypeError(f"path must be an OrientationPath, got {type(path).__name__}")
+    s = np.linspace(0.0, 1.0, n)
+    samples = path.evaluate(s)
+    check_poses(mech, samples, lim, kappa)
+    return s, samples
+
+
 def time_optimal(
     mech: Mechanism,
     path: OrientationPath,
@@ -315,13 +332,8 @@ def time_optimal(
             with where on the path and why.
     """
     lim = plan_limits(drive, limits, joints, guard)
-    n = validate.integer(grid, "grid", lo=10, hi=100_000)
-    kappa = validate.positive(max_condition, "max_condition")
-    if not isinstance(path, OrientationPath):
-        raise TypeError(f"path must be an OrientationPath, got {type(path).__name__}")
-    s = np.linspace(0.0, 1.0, n)
-    samples = path.evaluate(s)
-    check_poses(mech, samples, lim, kappa)
+    s, samples = _checked_poses(mech, path, lim, grid, max_condition)
+    n = len(s)
     pd = path_dynamics(mech, samples)
     everywhere = np.ones(n, dtype=bool)  # at rest, every direction's rows apply
     check_static(pd, lim, build_rows(pd, lim, speed_hi=np.zeros((n, 3)), at_rest=everywhere))
