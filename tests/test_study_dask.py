@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import tomli_w
-from study_helpers import FAST_WORKSPACE, small_spec
+from study_helpers import FAST_WORKSPACE, local_dask_client, small_spec
 
 import pm_pin
 from pm_pin.cli import main
@@ -46,15 +46,7 @@ SPEC = StudySpec.from_dict(small_spec())
 
 @pytest.fixture(scope="module")
 def client():
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-    )
-    client = Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+    yield from local_dask_client()
 
 
 @pytest.fixture(scope="module")
@@ -120,15 +112,7 @@ def test_a_killed_worker_loses_no_row_and_duplicates_none(
 @pytest.fixture(scope="module")
 def lone_client():
     """One worker process under its nanny (as plain ``dask worker`` runs it)."""
-    from dask.distributed import Client, LocalCluster
-
-    cluster = LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0"
-    )
-    client = Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
+    yield from local_dask_client(n_workers=1)
 
 
 def test_the_only_worker_killed_comes_back_and_the_study_finishes(
