@@ -16,12 +16,10 @@ The same harness is built a second time with the block plans taken out of the mo
 header (the dense LU throughout), and the two run interleaved, so the comparison sees
 one load.
 
-Figures on the hexapod (2 shared cores, load average 8.6, floor 0.79 us): -O2 IK 2.60 us
-(dense LU 3.56), moving IK 8.75 us (dense 11.8), warm FK 4.0 us (no plan: unchanged);
--Os IK 2.90 us (dense 4.02), moving IK 9.6 us (dense 13.4). The IK system is 6 x 6 plus
-five 3 x 3 blocks (pm_pin.core.blocks). On the earlier, faster host state (floor
-0.57 us, dense IK 2.56 us) that is 1.9 us: the 2 us IK target holds relative to the
-floor; measured under this load it is 2.6 us.
+Figures on the hexapod (2 shared cores, load average 2.1, floor 0.64 us): -O2 IK 2.18 us
+(dense LU 2.89), moving IK 7.11 us (dense 9.36), warm FK 3.35 us (no plan: unchanged);
+-Os IK 2.41 us (dense 3.24), moving IK 7.64 us (dense 10.29). The IK system is 6 x 6 plus
+five 3 x 3 blocks (pm_pin.core.blocks). The 2 us IK target is missed by 9 % (-O2).
 
     python benchmarks/linuxcnc_machine_kins.py [--machine machines/hexapod/hexapod.toml]
 """
