@@ -22,7 +22,10 @@ the 20 Newton steps the map allows before they count as unreachable), the
 measures ~2 s, most of it the stacked SVDs of the condition numbers (numpy's,
 0.9 + 0.6 s CPU; the core's one-sided Jacobi, ``singular_values``, is 1.3-1.6x that
 on these 15 x 15 and 12 x 12 systems and runs only the dexterity's 3 x 3 SVDs: 0.04 s
-vs 0.11 s). At load 8-11 a whole map measured 22-25 s wall for 6.8-7.5 s CPU. Before:
+vs 0.11 s). At load 8-11 a whole map measured 22-25 s wall for 6.8-7.5 s CPU.
+Three runs of this script at load 1.7-2.1 (the merged tree, nothing else in the
+foreground): sizing 64-69 ms (bare IK 5-6 ms), plans 35-38 ms and 46-49 ms, the map
+4.3-4.5 s (its walk alone 2.5-2.6 s), the paper's slice 0.38-0.40 s. Before:
 313 ms, 182-256 ms and 92 s.
 
     python benchmarks/machine.py
