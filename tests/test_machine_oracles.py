@@ -704,6 +704,26 @@ def test_a_straight_line_under_one_speed_and_one_acceleration_is_bang_bang() -> 
     np.testing.assert_allclose(upper, np.minimum(0.25, 2 * (1 - s)), rtol=1e-5, atol=1e-8)
 
 
+def _hand_rows(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, active: np.ndarray, kinds: tuple[str, ...]
+) -> Rows:
+    """Rows a u + b x + c <= 0 written by hand (n grid points, one row per column), with
+    every row on axis 1 and nothing else binding (no pull-out, no static check)."""
+    n, m = a.shape
+    return Rows(
+        a,
+        b,
+        c,
+        active,
+        kinds,
+        np.ones(m, dtype=np.intp),
+        np.full(n, 1e12),
+        ("none",) * n,
+        np.ones(n, dtype=np.intp),
+        np.zeros((n, 1), dtype=np.intp),
+    )
+
+
 def test_rows_active_on_part_of_the_grid_bind_only_there() -> None:
     """x <= 1 everywhere, x <= 0.04 only on s < 0.5 (inactive after), |u| <= 1: x(s) by hand."""
     n = 101
@@ -714,18 +734,7 @@ def test_rows_active_on_part_of_the_grid_bind_only_there() -> None:
     c = -np.ones((n, 4))
     active = np.ones((n, 4), dtype=bool)
     active[s >= 0.5, 1] = False
-    rows = Rows(
-        a,
-        b,
-        c,
-        active,
-        ("v", "slow", "acc", "acc"),
-        np.ones(4, dtype=np.intp),
-        np.full(n, 1e12),
-        ("none",) * n,
-        np.ones(n, dtype=np.intp),
-        np.zeros((n, 1), dtype=np.intp),
-    )
+    rows = _hand_rows(a, b, c, active, ("v", "slow", "acc", "acc"))
     x, _ = solve_grid(rows, s)
     assert x is not None
     # u = s'' <= 1: x = 2 s rising, 0.04 held up to s = 0.49 (the last point of the slow rows),
@@ -764,17 +773,12 @@ def test_rows_multiplied_by_a_small_positive_factor_give_the_same_plan(k: float)
     n = 101
     s = np.linspace(0.0, 1.0, n)
     ones, zeros = np.ones(n), np.zeros(n)
-    rows = Rows(
+    rows = _hand_rows(
         k * np.column_stack([zeros, ones, -ones]),
         k * np.column_stack([ones / 0.25, zeros, zeros]),
         -k * np.ones((n, 3)),
         np.ones((n, 3), dtype=bool),
         ("v", "acc", "acc"),
-        np.ones(3, dtype=np.intp),
-        np.full(n, 1e12),
-        ("none",) * n,
-        np.ones(n, dtype=np.intp),
-        np.zeros((n, 1), dtype=np.intp),
     )
     x, _ = solve_grid(rows, s)
     assert x is not None

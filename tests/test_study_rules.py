@@ -531,23 +531,19 @@ def test_the_tilt_cone_scans_360_over_the_resolution_azimuths() -> None:
     mech = Mechanism()
     ws = WorkspaceSettings(resolution_deg=30.0)
     cone, azimuth, _ = EvalContext(mech, Task(workspace=ws), Drive()).tilt_cone
-    ref = tilt_cone(
-        LimitEvaluator(mech, ws.limits),
-        0.0,
-        n_azimuth=12,
-        max_tilt=math.radians(90.0),
-        step=math.radians(ws.ray_step_deg),
-        tol=math.radians(ws.ray_tol_deg),
-        azimuth_tol=math.radians(ws.azimuth_tol_deg),
-    )
+
+    def scan(n_azimuth: int):  # type: ignore[no-untyped-def]
+        return tilt_cone(
+            LimitEvaluator(mech, ws.limits),
+            0.0,
+            n_azimuth=n_azimuth,
+            max_tilt=math.radians(90.0),
+            step=math.radians(ws.ray_step_deg),
+            tol=math.radians(ws.ray_tol_deg),
+            azimuth_tol=math.radians(ws.azimuth_tol_deg),
+        )
+
+    ref = scan(12)
     assert cone == ref[0] and azimuth == ref[1]
-    half = tilt_cone(
-        LimitEvaluator(mech, ws.limits),
-        0.0,
-        n_azimuth=6,
-        max_tilt=math.radians(90.0),
-        step=math.radians(ws.ray_step_deg),
-        tol=math.radians(ws.ray_tol_deg),
-        azimuth_tol=math.radians(ws.azimuth_tol_deg),
-    )
+    half = scan(6)
     assert abs(half[1] - ref[1]) > math.radians(10.0)  # the test can tell 6 from 12
