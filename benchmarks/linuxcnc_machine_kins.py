@@ -5,21 +5,23 @@ Builds the host harness of :func:`pm_pin.export.linuxcnc_machine.harness_source`
 component's own C: the core, the generated model header, pmm_kins.c) with gcc -O2 and
 -Os (LinuxCNC builds modules with -Os), and prints per call, CPU time (fair on a loaded
 host), the median of repeated runs: IK warm and FK warm (each call at the same pose,
-from its own last solution: the IK's working mode at the guess, one Jacobian and its
-factorisation, then the converged check; the second mode check is skipped as the
-solution is the guess bit for bit), IK on a moving pose (a triangle wave of 0.01 mm or deg steps:
-Newton steps and the mode check at the solution as well), and in the same run the
-floor, the bare tree FK (pmc_forward) of the same model; then the Python chain
-engine's Machine.ik / fk per call beside it.
+from its own last solution: the IK is given that solution's working mode, as the
+component does (pmc_options.guess_mode), so a guess that solves the task costs its
+residual, no Jacobian), IK on a moving pose (a triangle wave of 0.01 mm or deg steps:
+the system at the guess, Newton steps and the mode check at the solution), and in the
+same run the floor, the bare tree FK (pmc_forward) of the same model; then the Python
+chain engine's Machine.ik / fk per call beside it.
 
 The same harness is built a second time with the block plans taken out of the model
 header (the dense LU throughout), and the two run interleaved, so the comparison sees
 one load.
 
-Figures on the hexapod (2 shared cores, load average 2.1, floor 0.64 us): -O2 IK 2.18 us
-(dense LU 2.89), moving IK 7.11 us (dense 9.36), warm FK 3.35 us (no plan: unchanged);
--Os IK 2.41 us (dense 3.24), moving IK 7.64 us (dense 10.29). The IK system is 6 x 6 plus
-five 3 x 3 blocks (pm_pin.core.blocks). The 2 us IK target is missed by 9 % (-O2).
+Figures on the hexapod (2 shared cores, load average 0.1-0.3, floor 0.57-0.59 us),
+three runs: -O2 IK 0.94-0.97 us (2 us target met; 2.0 us before the known mode, its
+Jacobian and factorisation then made at every call), moving IK 6.45-6.73 us (dense LU
+8.43-8.82), warm FK 2.93-3.08 us (target 10 us); -Os IK 1.03-1.12 us, moving 7.06-7.51
+us. At a fixed pose the dense and block builds do the same work (no factorisation);
+on a moving pose the IK system is 6 x 6 plus five 3 x 3 blocks (pm_pin.core.blocks).
 
     python benchmarks/linuxcnc_machine_kins.py [--machine machines/hexapod/hexapod.toml]
 """

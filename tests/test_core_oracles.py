@@ -741,3 +741,52 @@ def test_a_library_of_another_abi_is_refused_naming_both_versions(tmp_path) -> N
             assert why.startswith(f"{so} cannot be loaded (")
     lib, why = _lib._open(library()._name)
     assert lib is not None and why == ""
+
+
+def test_a_known_guess_mode_gives_the_same_solutions_bit_for_bit() -> None:
+    """pmc_options.guess_mode (the mode the caller knows its guess to have, as the
+    LinuxCNC component passes its last solution's) changes no answer: along a moving
+    hexapod pose, from each last solution, q and the report equal those of the solve
+    that computes the mode at the guess, bit for bit, at the same pose (the guess solves
+    the task: no Newton step) and after a step. A false claim is refused, not taken."""
+    from pathlib import Path
+
+    from pm_pin.core import CoreChain
+    from pm_pin.core.chain import BAD_INPUT, OK, _Options
+    from pm_pin.machine.model import Machine
+
+    root = Path(__file__).resolve().parents[1]
+    m = Machine.load(root / "machines/hexapod/hexapod.toml")
+    cc = CoreChain.from_chain(m.cm)
+    M = cc.frame_placement(m.cm.q_home, m.tool_frame)
+    fields = ("status", "iterations", "residual", "mode", "mode_guess")
+
+    def known(p, R, guess, mode):
+        opt = _Options(1e-10, 50, 1, 1e-9, mode)
+        cc._set_task(m.tool_frame, p, R)
+        out = np.empty(cc.nq)
+        status = cc._cik(cc._ctx, p, R, guess, out, ctypes.addressof(opt))
+        return status, out, tuple(getattr(cc.report, f) for f in fields)
+
+    assert _Options(1e-10, 50, 1, 1e-9).guess_mode == 0  # the Python default: computed
+    guess, mode, steps = m.cm.q_home.copy(), 0, 0
+    offsets = [0.0, 0.0, 1e-5, 1e-5, 2e-5, 5e-3, 5e-3, -4e-3]  # [m]; repeats: no step
+    for k, d in enumerate(offsets):
+        p = M[:3, 3] + np.array([d, -0.5 * d, 0.3 * d])
+        R = M[:3, :3] @ _rot([1.0, 2.0, 0.5], 20.0 * d)
+        assert cc.solve_ik(m.tool_frame, p, R, guess, tol=1e-10, check_rotation=True) == OK
+        q_ref = cc.q_out.copy()
+        rep_ref = tuple(getattr(cc.report, f) for f in fields)
+        if k:  # from the last solution with its reported mode
+            status, q, rep = known(p, R, guess, mode)
+            assert status == OK
+            assert q.tobytes() == q_ref.tobytes()
+            assert rep == rep_ref
+            steps += rep[1] > 0
+        guess, mode = q_ref, rep_ref[3]
+    assert mode in (-1, 1) and 0 < steps < len(offsets) - 1  # both cases were met
+    p = M[:3, 3] + np.array([3e-3, 0.0, 0.0])
+    status, q, rep = known(p, M[:3, :3], guess, -mode)  # the other mode, falsely claimed
+    assert status != OK
+    status, q, _ = known(p, M[:3, :3], guess, 2)
+    assert status == BAD_INPUT and q.tobytes() == guess.tobytes()

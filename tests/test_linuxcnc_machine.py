@@ -609,6 +609,27 @@ def test_ini_scale_and_limits_are_the_drives(tmp_path: Path) -> None:
         assert (float(j0["MIN_LIMIT"]), float(j0["MAX_LIMIT"])) == pytest.approx(lo_hi, abs=1e-9)
 
 
+def test_base_period_is_stepgens_default_where_the_joints_fit(tmp_path: Path) -> None:
+    """The five-bar's joints need 8000 steps/s (200 x 16 x 5 steps/rev at 180 deg/s, by
+    hand): under the 10000 steps/s of two 50000 ns periods with 5 % to spare, so its base
+    period is stepgen's default 50000 ns (no period change for stepgen to re-round its
+    step length to, the start-up race a non-realtime run showed at 45000 ns) and the
+    generators stop just under 10000 steps/s. The paper's (16000 steps/s) gets a shorter
+    period with the full 1.25 headroom at 2.2 periods a step, by hand: 22000 ns."""
+    five, paper = Machine.load(FIVE_BAR), Machine.load(PAPER)
+    assert [a.max_velocity * a.drive.scale for a in five.actuators] == pytest.approx([8000.0] * 2)
+    base, rates = lm.stepgen_timing(five)
+    assert base == 50_000 and rates == pytest.approx([9990.0, 9990.0])
+    base, rates = lm.stepgen_timing(paper)
+    assert base == math.floor(1e9 / (2.2 * 1.25 * 16000) / 1000) * 1000 == 22_000
+    assert rates == pytest.approx([20000.0] * 3)
+    lm.write_machine_linuxcnc(five, tmp_path / "f", name=COMP, box=lm.axis_box(five))
+    ini = (tmp_path / "f" / f"{COMP}.ini").read_text()
+    j0 = _ini_values(ini, "JOINT_0")
+    assert float(j0["STEPGEN_MAXVEL"]) * float(j0["SCALE"]) == pytest.approx(9990.0)
+    assert re.search(r"^BASE_PERIOD = 50000$", ini, re.M)
+
+
 def test_harness_fk_refuses_joints_past_the_upper_limit(tmp_path: Path) -> None:
     """FK refuses joints 1 mm above a limit (the walk test checks below), and accepts them
     within FK_LIMIT_MARGIN of it: the paper's machine at home, slider 1 moved."""

@@ -13,7 +13,7 @@ import warnings
 from typing import Any
 
 #: The ABI version of the C sources these bindings were written for (pmc_abi_version()).
-ABI_VERSION = 3
+ABI_VERSION = 4
 
 _state: dict[str, object] = {}
 

@@ -96,7 +96,10 @@ class _Task(ctypes.Structure):
 
 
 class _Options(ctypes.Structure):
-    _fields_ = [("tol", _dbl), ("max_iter", _int), ("keep_mode", _int), ("rotation_tol", _dbl)]
+    _fields_ = [
+        ("tol", _dbl), ("max_iter", _int), ("keep_mode", _int), ("rotation_tol", _dbl),
+        ("guess_mode", _int),
+    ]  # fmt: skip
 
 
 class _Report(ctypes.Structure):

@@ -143,6 +143,11 @@ typedef struct pmc_options {
     double rotation_tol;    /* IK: refuse (PMC_BAD_INPUT) a target rotation with   */
                             /* |R^T R - I| > this on an entry, or det R <= 0;      */
                             /* <= 0: not checked                                    */
+    int guess_mode;         /* IK with keep_mode: 0, or the working mode (+1 / -1)   */
+                            /* the caller knows the guess to have (the rep->mode of  */
+                            /* the solve it came from), taken instead of computed:   */
+                            /* a guess that already solves the task then costs no    */
+                            /* Jacobian. The same q and report as with 0 when true.  */
 } pmc_options;
 
 typedef struct pmc_report {

@@ -8,7 +8,7 @@
 
 #define PMC_PI 3.14159265358979323846
 
-int pmc_abi_version(void) { return 3; }
+int pmc_abi_version(void) { return 4; }
 
 size_t pmc_sizeof_model(void) { return sizeof(pmc_model); }
 

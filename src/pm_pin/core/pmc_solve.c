@@ -761,13 +761,30 @@ static int ik_one(ws *w, const pmc_task *task, const double *guess, const pmc_op
     }
     if (task->joint < 0 || task->joint >= m->njoints || task_nrows(task) == 0)
         return rep->status = PMC_BAD_INPUT;
+    if (opt->guess_mode < -1 || opt->guess_mode > 1) {
+        memcpy(q, guess, (size_t)nq * sizeof(double));
+        return rep->status = PMC_BAD_INPUT;
+    }
     setup_rows(w, task, 0);
     memcpy(w->q0, guess, (size_t)nq * sizeof(double));
-    int keep = opt->keep_mode && w->nsel == w->nfree;
-    if (keep)
-        ref = mode_at(w, w->q0, 1);
-    rep->mode_guess = ref;
+    int keep = opt->keep_mode && w->nsel == w->nfree, known = keep && opt->guess_mode != 0;
     memcpy(q, w->q0, (size_t)nq * sizeof(double));
+    if (known) { /* the caller's mode at the guess: a guess that solves the task is the
+                  * solution in that mode, with no Jacobian; else the system at the guess
+                  * as mode_at makes it (its placements are of q0 already) */
+        ref = opt->guess_mode;
+        double n2 = eval(w, q, w->ctry, 0);
+        if (n2 <= opt->tol * opt->tol) {
+            rep->mode_guess = rep->mode = ref;
+            rep->residual = sqrt(n2);
+            return rep->status = PMC_OK;
+        }
+        eval_fwd(w, q, w->ctry, 1, 0);
+        factor(w);
+    } else if (keep) {
+        ref = mode_at(w, w->q0, 1);
+    }
+    rep->mode_guess = ref;
     int status = PMC_NO_CONVERGENCE;
     if (keep) /* c(q0) came with the mode */
         memcpy(w->c, w->ctry, (size_t)(m->nrows + w->ntask) * sizeof(double));

@@ -21,7 +21,8 @@ machine file describes (:mod:`pm_pin.machine.file`):
 
 **Kinematics.** Inverse: the core's closed-loop IK (``pmc_ik``) of the tool frame
 at the commanded pose, warm-started from the last IK solution (and, if that fails,
-from the last FK configuration), in its working mode; it refuses (error, LinuxCNC
+from the last FK configuration), in its working mode (the last solution's, as the core
+reported it, passed with the guess: ``pmc_options.guess_mode``); it refuses (error, LinuxCNC
 refuses the move) a pose it cannot solve or whose joints leave their limits. Forward:
 the core's FK (``pmc_fk``) warm-started from the configuration of the last task
 position it returned, in that assembly mode; it refuses rather than returns a wrong
@@ -254,6 +255,7 @@ typedef struct pmm_state {
     double q[PMM_NQ];         /* scratch solution                                        */
     double work[PMM_WORK_DOUBLES];
     int iwork[PMM_WORK_INTS];
+    int mode_ik;              /* working mode at q_ik (the IK's report there), 0: unknown */
     int iterations;           /* Newton steps of the last call                           */
     int limit_joint;          /* PMM_E_LIMIT: the joint (0-based)                        */
 } pmm_state;
@@ -264,6 +266,7 @@ static void pmm_init(pmm_state *s)
 {
     memcpy(s->q_ik, pmm_q_home, sizeof s->q_ik);
     memcpy(s->q_fk, pmm_q_home, sizeof s->q_fk);
+    s->mode_ik = 0;
     s->iterations = 0;
     s->limit_joint = -1;
 }
@@ -303,6 +306,7 @@ static void pmm_options(pmc_options *opt)
     opt->max_iter = PMM_MAX_ITER;
     opt->keep_mode = 1;
     opt->rotation_tol = 0.0; /* the rotation is built here from A B C */
+    opt->guess_mode = 0;
 }
 
 /* Machine values [mm or deg] of a configuration; PMM_E_LIMIT past a limit by > margin. */
@@ -343,9 +347,12 @@ static int pmm_inverse(pmm_state *s, const double *pose, double *joints)
     pmm_options(&opt);
     memset(&rep, 0, sizeof rep);
     s->limit_joint = -1;
+    opt.guess_mode = s->mode_ik; /* q_ik's mode, reported when it was solved */
     status = pmc_ik(&pmm_model, &task, s->q_ik, &opt, s->work, s->iwork, s->q, &rep);
-    if (status != PMC_OK) /* the last FK configuration: after joint moves, homing */
+    if (status != PMC_OK) { /* the last FK configuration: after joint moves, homing */
+        opt.guess_mode = 0;
         status = pmc_ik(&pmm_model, &task, s->q_fk, &opt, s->work, s->iwork, s->q, &rep);
+    }
     s->iterations = rep.iterations;
     if (status != PMC_OK)
         return status;
@@ -353,6 +360,7 @@ static int pmm_inverse(pmm_state *s, const double *pose, double *joints)
     if (status != PMM_OK)
         return status;
     memcpy(s->q_ik, s->q, sizeof s->q_ik);
+    s->mode_ik = rep.mode;
     memcpy(joints, out, sizeof out);
     return PMM_OK;
 }
@@ -566,6 +574,36 @@ def kins_source() -> str:
     return KINS_C
 
 
+def stepgen_timing(machine: Machine) -> tuple[int, list[float]]:
+    """The base thread's period [ns] and each joint's step generator speed limit
+    [steps/s] (``STEPGEN_MAXVEL`` times ``SCALE``).
+
+    A step and a space take one base period each. LinuxCNC's stepgen rounds its step
+    length to the base period it knows, which is 50000 ns until its pulse function first
+    runs: without a realtime kernel the servo thread can run first, and a shorter period
+    then doubles the step length (50000 ns rounded up to two periods), halving the step
+    rate. So the period is :data:`BASE_PERIOD_NS` wherever the fastest joint's own limit
+    fits there with 5 % to spare (each generator limited to the lower of
+    :data:`STEPGEN_HEADROOM` over its joint and 0.999 of that rate), and otherwise the
+    longest whole microsecond giving every generator its full headroom at 2.2 periods a
+    step (on such a machine a non-realtime start can print stepgen's "maximum velocity
+    ... is too high"). ValueError below 5000 ns.
+    """
+    joint = [x.max_velocity * x.drive.scale for x in machine.actuators]
+    headroom = [STEPGEN_HEADROOM * r for r in joint]
+    f_default = 1e9 / (2 * BASE_PERIOD_NS)
+    if 1.05 * max(joint) <= f_default:
+        return BASE_PERIOD_NS, [min(r, 0.999 * f_default) for r in headroom]
+    rate = max(headroom)
+    base_ns = int(math.floor(1e9 / (2.2 * rate) / 1000.0) * 1000)
+    if base_ns < 5000:
+        raise ValueError(
+            f"the fastest joint needs {rate:.0f} steps/s: a base period of {base_ns} ns, "
+            "below 5000 ns (use fewer microsteps or a lower max_velocity)"
+        )
+    return base_ns, headroom
+
+
 def core_sources() -> dict[str, str]:
     """The core's C sources by file name (pm_pin/core/)."""
     from pm_pin import core
@@ -768,14 +806,7 @@ def ini_source(
     axis_v = float(np.min(vmax / gain))
     axis_a = float(np.min(amax / gain))
     linear = any(k in "XYZ" for k in machine.task)
-    # a step and a space take one base period each: 2 periods per step at the fastest joint
-    rate = max(STEPGEN_HEADROOM * x.max_velocity * x.drive.scale for x in machine.actuators)
-    base_ns = int(min(BASE_PERIOD_NS, math.floor(1e9 / (2.2 * rate) / 1000.0) * 1000))
-    if base_ns < 5000:
-        raise ValueError(
-            f"the fastest joint needs {rate:.0f} steps/s: a base period of {base_ns} ns, "
-            "below 5000 ns (use fewer microsteps or a lower max_velocity)"
-        )
+    base_ns, step_rates = stepgen_timing(machine)
     out = [
         f"""# pm_pin: LinuxCNC 2.9 configuration of machine {machine.name!r}
 # (pm-pin machine export linuxcnc); regenerate rather than edit.
@@ -805,7 +836,8 @@ PARAMETER_FILE = {name}.var
 [EMCMOT]
 EMCMOT = motmod
 COMM_TIMEOUT = 1.0
-# [ns]: 2 base periods per step at {rate:.0f} steps/s (the fastest joint, with headroom)
+# [ns]: a step and a space of one base period each, at up to {max(step_rates):.0f} steps/s
+# (the fastest step generator; pm_pin.export.linuxcnc_machine.stepgen_timing)
 BASE_PERIOD = {base_ns}
 SERVO_PERIOD = {SERVO_PERIOD_NS}
 
@@ -862,7 +894,7 @@ MIN_LIMIT = {_ini(a.lower * u)}
 MAX_LIMIT = {_ini(a.upper * u)}
 MAX_VELOCITY = {_ini(a.max_velocity * u)}
 MAX_ACCELERATION = {_ini(a.max_acceleration * u)}
-STEPGEN_MAXVEL = {_ini(STEPGEN_HEADROOM * a.max_velocity * u)}
+STEPGEN_MAXVEL = {_ini(step_rates[i] / scale)}
 STEPGEN_MAXACCEL = {_ini(STEPGEN_HEADROOM * a.max_acceleration * u)}
 # [steps/{machine.units()[i]}] = full steps/rev x microsteps / lead
 SCALE = {_ini(scale)}
