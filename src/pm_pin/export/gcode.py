@@ -40,10 +40,10 @@ from pm_pin.export.linuxcnc import MachineLimits
 from pm_pin.rotations import euler_xyz
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.engines import MechanismLike
     from pm_pin.machine.model import Machine
     from pm_pin.planning.machine_topp import MachinePlan
     from pm_pin.planning.timing import TimedPath
-    from pm_pin.psus.mechanism import Mechanism
 
 FloatArray = NDArray[np.float64]
 
@@ -75,7 +75,7 @@ class ProgramSamples:
 
 
 def program_samples(
-    timing: TimedPath, mech: Mechanism, segment_s: float = DEFAULT_SEGMENT_S
+    timing: TimedPath, mech: MechanismLike, segment_s: float = DEFAULT_SEGMENT_S
 ) -> ProgramSamples:
     """The segment ends of the program for ``timing``: every ``segment_s`` [s] (rounded to fit)."""
     dt = validate.positive(segment_s, "segment_s", "s")
@@ -83,12 +83,20 @@ def program_samples(
     t = np.linspace(0.0, timing.duration, n + 1)
     R = timing.samples(t)[0].R
     abc = np.degrees(np.unwrap(euler_xyz(R), axis=0))
-    return ProgramSamples(t, abc, mech.ik(R) * 1e3)
+    return ProgramSamples(t, abc, _travel(mech, R) * 1e3)
+
+
+def _travel(mech: MechanismLike, R: FloatArray) -> FloatArray:
+    """Slider travels [m] (N, 3) of orientations R (N, 3, 3), through the engine."""
+    from pm_pin.machine.engines import as_engine
+
+    eng = as_engine(mech)
+    return eng.ik_checked(np.broadcast_to(eng.home_pose()[0], (len(R), 3)), R)
 
 
 def gcode_program(
     timing: TimedPath,
-    mech: Mechanism,
+    mech: MechanismLike,
     segment_s: float = DEFAULT_SEGMENT_S,
     title: str | None = None,
 ) -> str:
@@ -131,7 +139,7 @@ def _comment(text: str) -> str:
 def write_gcode(
     path: str | os.PathLike[str],
     timing: TimedPath,
-    mech: Mechanism,
+    mech: MechanismLike,
     segment_s: float = DEFAULT_SEGMENT_S,
 ) -> Path:
     """Write :func:`gcode_program` to ``path`` atomically; returns the path."""
@@ -175,7 +183,7 @@ def _peak(values: FloatArray, t: FloatArray) -> tuple[float, float]:
 
 def machine_check(
     timing: TimedPath,
-    mech: Mechanism,
+    mech: MechanismLike,
     limits: MachineLimits,
     segment_s: float = DEFAULT_SEGMENT_S,
 ) -> list[Clip]:
@@ -260,7 +268,7 @@ def machine_check(
         )
     # the sliders: the plan's own motion, densely
     tt = np.linspace(0.0, timing.duration, max(2001, 4 * len(ps.t)))
-    s_mm = mech.ik(timing.samples(tt)[0].R) * 1e3
+    s_mm = _travel(mech, timing.samples(tt)[0].R) * 1e3
     v_mm = np.gradient(s_mm, tt, axis=0)
     a_mm = np.gradient(v_mm, tt, axis=0)
     for i in range(3):
@@ -309,7 +317,7 @@ def machine_check(
 
 def limits_for_plan(
     timing: TimedPath,
-    mech: Mechanism,
+    mech: MechanismLike,
     limits: MachineLimits,
     headroom: float = 1.5,
     segment_s: float = DEFAULT_SEGMENT_S,

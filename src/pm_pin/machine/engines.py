@@ -25,27 +25,33 @@ the same numbers ``pm-pin size`` and ``pm-pin plan`` have always used.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol, Union, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from pm_pin.chain.dynamics import ChainDynamics
+from pm_pin.chain.dynamics import ChainDynamics, SimulationResult
 from pm_pin.core.chain import BAD_INPUT, singular_values, square_measures
-from pm_pin.errors import ConvergenceError
+from pm_pin.errors import ConvergenceError, InvalidArgument, PmPinError, UnreachablePose
 from pm_pin.machine.protocol import (
     ActuatorMotion,
     BoolArray,
     Conditioning,
     FloatArray,
     InfeasibleMotion,
+    MechanismModel,
     PoseMotion,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.drive.transmission import AxisDrive
     from pm_pin.machine.model import Machine
+    from pm_pin.psus.dynamics import MechanismSimulation as PaperSimulation
     from pm_pin.psus.mechanism import Mechanism
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -530,6 +536,109 @@ class ChainEngine:
         ii = np.asarray(idx, dtype=np.intp)
         return ii, md.lowerPositionLimit[ii].copy(), md.upperPositionLimit[ii].copy()
 
+    # ------------------------------------------------------------ beyond the protocol
+    # The calls of the paper's planner, jog and stepper simulation that the protocol does
+    # not make (issue 24), answered for a chain where they mean something; PaperEngine has
+    # the same block. Kept apart from the protocol's methods above.
+    def _one_or_many(
+        self, position: FloatArray, R: FloatArray
+    ) -> tuple[FloatArray, FloatArray, bool]:
+        P, RR = np.asarray(position, float), np.asarray(R, float)
+        one = RR.ndim == 2
+        return (P.reshape(1, 3), RR.reshape(1, 3, 3), True) if one else (P, RR, False)
+
+    def why_unreachable(self, position: FloatArray, R: FloatArray) -> tuple[int, str] | None:
+        """For one pose (position (3,) [m], R (3, 3)): 0 (no one actuator is to blame)
+        and why the chain's IK does not reach it, or None where it does."""
+        P, RR, _ = self._one_or_many(position, R)
+        if self.ik_poses(P, RR)[1][0]:
+            return None
+        return 0, str(self._first_bad(np.zeros(1, dtype=bool))).split(": ", 1)[1]
+
+    def ik_checked(self, position: FloatArray, R: FloatArray) -> FloatArray:
+        """Machine values of N poses (N, na), or of one pose ((3,), (3, 3)) as (na,).
+
+        Raises:
+            InfeasibleMotion: the first pose out of reach.
+        """
+        P, RR, one = self._one_or_many(position, R)
+        out, ok = self.ik_poses(P, RR)
+        if not np.all(ok):
+            raise self._first_bad(ok)
+        return out[0] if one else out
+
+    def leg_conditioning(
+        self, position: FloatArray, R: FloatArray, actuated: FloatArray | None = None
+    ) -> ActuatorConditioning:
+        """Not defined for a chain: its type I condition number is that of [G; J] as a
+        whole (:meth:`conditioning`), not one per actuator.
+
+        Raises:
+            EngineUnsupported: always.
+        """
+        raise EngineUnsupported(
+            type(self).__name__,
+            "leg_conditioning",
+            "a chain's type I condition number is cond [G; J] as a whole, not one per "
+            "actuator; use conditioning()",
+        )
+
+    def actuated_coordinates(self) -> tuple[NDArray[np.intp], FloatArray, NDArray[np.intp]]:
+        """The actuated joints' indices in q, their offsets (machine value minus joint
+        value [m] or [rad], (na,)) and their indices in v."""
+        cm = self.cm
+        return (
+            np.asarray(cm._idx_actuated_q, dtype=np.intp),
+            np.asarray(self.machine._offset, dtype=float),
+            np.asarray(cm.idx_actuated, dtype=np.intp),
+        )
+
+    def simulate(
+        self,
+        duration: float,
+        effort: Callable[[float, FloatArray, FloatArray], ArrayLike],
+        dt: float = 5e-4,
+        start: tuple[FloatArray, FloatArray] | None = None,
+        armature: ArrayLike | None = None,
+        kp: float | None = None,
+        kd: float | None = None,
+    ) -> SimulationResult:
+        """Forward dynamics for ``duration`` [s] from rest at the pose ``start`` (position
+        [m], R; default home) under ``effort(t, q, v) -> (na,)``
+        (:meth:`pm_pin.chain.dynamics.ChainDynamics.simulate`: ``dt`` [s], ``armature``,
+        the Baumgarte gains).
+
+        Raises:
+            InfeasibleMotion: ``start`` out of reach.
+        """
+        q0 = np.asarray(self.cm.q_home, dtype=float)
+        if start is not None:
+            Q, ok = self._solve_q(
+                np.asarray(start[0], float).reshape(1, 3),
+                np.asarray(start[1], float).reshape(1, 3, 3),
+            )
+            if not ok[0]:
+                raise self._first_bad(ok)
+            q0 = Q[0]
+        return self.dynamics.simulate(q0, duration, effort, dt, armature=armature, kp=kp, kd=kd)
+
+    def as_machine(self, axis: AxisDrive, max_velocity: float, max_acceleration: float) -> Machine:
+        """This machine with every actuator on ``axis`` and the joint limits ``max_velocity``
+        [m/s or rad/s] and ``max_acceleration`` [m/s^2 or rad/s^2] (inf: unbounded)."""
+        from pm_pin.machine.model import Machine
+
+        spec = self.machine.spec
+        acts = tuple(
+            replace(
+                a,
+                drive=axis,
+                max_velocity=float(max_velocity),
+                max_acceleration=float(max_acceleration),
+            )
+            for a in spec.actuators
+        )
+        return Machine(replace(spec, actuators=acts), self.cm)
+
 
 class PaperEngine:
     """The 3-PSU/S closed form as a :class:`~pm_pin.machine.protocol.MechanismModel`.
@@ -593,6 +702,100 @@ class PaperEngine:
         """diag(V^T M V) at home [kg]."""
         return self.mech.dynamics().effective_inertia(self.mech.pinocchio().q_home)
 
+    # ------------------------------------------------------------ beyond the protocol
+    # What the paper's planner, jog and stepper simulation ask of the closed form besides
+    # the protocol (issue 24): the modules above read the closed form only through these
+    # and the protocol's methods. ChainEngine has the same block. The position arguments
+    # are ignored (the centre is fixed).
+    def why_unreachable(self, position: FloatArray, R: FloatArray) -> tuple[int, str] | None:
+        """For one pose (R (3, 3)): the leg (1..3) that cannot reach it and the closed
+        form's message (:class:`~pm_pin.errors.UnreachablePose`), or None where every leg
+        reaches it."""
+        try:
+            self.mech.ik(R)
+        except UnreachablePose as exc:
+            return exc.leg, str(exc)
+        return None
+
+    def ik_checked(self, position: FloatArray, R: FloatArray) -> FloatArray:
+        """Slider travels [m] of N poses (N, 3), or of one pose (R (3, 3)) as (3,).
+
+        Raises:
+            UnreachablePose: the first pose a leg cannot reach (the closed form's IK).
+        """
+        return self.mech.ik(R)
+
+    def leg_conditioning(
+        self, position: FloatArray, R: FloatArray, actuated: FloatArray | None = None
+    ) -> ActuatorConditioning:
+        """The closed form's singularity report at N poses (with their travels
+        ``actuated`` [m], (N, 3), default their IK): kappa_I per leg, kappa_II, sign det K."""
+        rep = self.mech.singularity_report(R, actuated)
+        return ActuatorConditioning(rep.type1_condition, rep.type2_condition, rep.det_sign)
+
+    def actuated_coordinates(self) -> tuple[NDArray[np.intp], FloatArray, NDArray[np.intp]]:
+        """The sliders' indices in q, their travels at the joints' zero [m] (3,), and their
+        indices in v (the same as in q)."""
+        dyn = self.mech.dynamics()
+        return dyn.idx_s, dyn.travel_offset, dyn.idx_s
+
+    def simulate(
+        self,
+        duration: float,
+        effort: Callable[[float, FloatArray, FloatArray], ArrayLike],
+        dt: float = 5e-4,
+        start: tuple[FloatArray, FloatArray] | None = None,
+        armature: ArrayLike | None = None,
+        kp: float | None = None,
+        kd: float | None = None,
+    ) -> PaperSimulation:
+        """The closed chain's forward dynamics (:meth:`pm_pin.psus.dynamics.Dynamics.simulate`)
+        for ``duration`` [s] from rest at the orientation of ``start`` (default home)
+        under slider forces ``effort(t, q, v) -> (3,)`` [N]."""
+        R0 = None if start is None else start[1]
+        return self.mech.dynamics().simulate(
+            duration, effort, dt, R0=R0, armature=armature, kp=kp, kd=kd
+        )
+
+    def as_machine(self, axis: AxisDrive, max_velocity: float, max_acceleration: float) -> Machine:
+        """The paper's machine: the mechanism's own chain, three slider actuators (travel
+        0 .. rail length [m], offsets as ``machines/psus_paper``), each on ``axis``, with
+        the joint limits ``max_velocity`` [m/s] and ``max_acceleration`` [m/s^2] (inf:
+        unbounded)."""
+        from pm_pin.machine.file import ActuatorSpec, MachineSpec
+        from pm_pin.machine.model import Machine
+        from pm_pin.psus import description
+
+        mech = self.mech
+        rails = np.asarray(mech.geometry.rail_length, dtype=float)
+        acts = tuple(
+            ActuatorSpec(
+                description.slider_joint(i),
+                "prismatic",
+                float(s0),
+                float(s0),
+                0.0,
+                float(rails[i]),
+                float(max_velocity),
+                float(max_acceleration),
+                axis,
+            )
+            for i, s0 in enumerate(description.travel_at_zero(mech.params))
+        )
+        spec = MachineSpec(
+            path=Path("psus_paper"),
+            name="psus_paper",
+            description="the paper's 3-PSU/S (pm-pin plan)",
+            urdf=Path(description.URDF_NAME),
+            closures=Path(description.YAML_NAME),
+            tool_frame="platform",
+            task=("A", "B", "C"),
+            home_task=(0.0, 0.0, 0.0),
+            payload=0.0,
+            actuators=acts,
+        )
+        return Machine(spec, mech.pinocchio())
+
 
 def engine_of(obj: Machine | Mechanism) -> ChainEngine | PaperEngine:
     """The engine of a machine (chain) or of the paper's mechanism (closed form)."""
@@ -601,3 +804,120 @@ def engine_of(obj: Machine | Mechanism) -> ChainEngine | PaperEngine:
     if isinstance(obj, Machine):
         return ChainEngine(obj)
     return PaperEngine(obj)
+
+
+# ====================================================================== beyond the protocol
+# Issue 24: the modules above ``chain`` (planning/, machine/, drive/) reach the paper's
+# closed form only through an engine. Their entry points still take the paper's
+# Mechanism and wrap it with as_engine; what they ask besides MechanismModel is
+# EngineModel below, which both engines implement (ChainEngine where it means
+# something for a chain, else EngineUnsupported).
+
+
+class EngineUnsupported(PmPinError, NotImplementedError):
+    """A call an engine does not answer (it has no meaning for that engine).
+
+    Attributes:
+        engine: The engine's class name.
+        method: The call.
+    """
+
+    def __init__(self, engine: str, method: str, why: str) -> None:
+        self.engine, self.method = engine, method
+        super().__init__(f"{engine}.{method} is not available: {why}")
+
+
+@dataclass(frozen=True)
+class ActuatorConditioning:
+    """Singularity measures of N poses, the type I one per actuator.
+
+    Attributes:
+        type1: Type I condition number of each actuator's leg, (N, na) (the paper's
+            kappa_I = L / |l_i . u_i|: a rod perpendicular to its rail is inf).
+        type2: Type II condition number, (N,).
+        det_sign: Sign of the assembly determinant, (N,).
+    """
+
+    type1: FloatArray
+    type2: FloatArray
+    det_sign: NDArray[np.int8]
+
+
+@runtime_checkable
+class EngineModel(MechanismModel, Protocol):
+    """:class:`~pm_pin.machine.protocol.MechanismModel` and what the paper's planner
+    (:mod:`pm_pin.planning.topp` and its checks, jog, timing), its stepper simulation
+    and ``pm-pin plan``'s machine ask besides (see :class:`PaperEngine`'s methods)."""
+
+    def why_unreachable(self, position: FloatArray, R: FloatArray) -> tuple[int, str] | None:
+        """One pose: the actuator to blame (1-based, 0: none) and why it is out of reach."""
+        ...
+
+    def ik_checked(self, position: FloatArray, R: FloatArray) -> FloatArray:
+        """Actuated values of N poses (or one), raising the engine's error out of reach."""
+        ...
+
+    def leg_conditioning(
+        self, position: FloatArray, R: FloatArray, actuated: FloatArray | None = None
+    ) -> ActuatorConditioning:
+        """Type I per actuator, type II and the assembly sign at N poses."""
+        ...
+
+    def actuated_coordinates(self) -> tuple[NDArray[np.intp], FloatArray, NDArray[np.intp]]:
+        """Actuated indices in q, offsets [m or rad], indices in v."""
+        ...
+
+    def simulate(
+        self,
+        duration: float,
+        effort: Callable[[float, FloatArray, FloatArray], ArrayLike],
+        dt: float = 5e-4,
+        start: tuple[FloatArray, FloatArray] | None = None,
+        armature: ArrayLike | None = None,
+        kp: float | None = None,
+        kd: float | None = None,
+    ) -> SimulationResult:
+        """Forward dynamics from rest at ``start`` under actuator efforts."""
+        ...
+
+    def as_machine(self, axis: AxisDrive, max_velocity: float, max_acceleration: float) -> Machine:
+        """The mechanism as a machine, every actuator on ``axis``."""
+        ...
+
+
+#: What the entry points of planning, sizing and simulation accept: an engine, or the
+#: paper's Mechanism (wrapped by :func:`as_engine`).
+MechanismLike = Union[MechanismModel, "Mechanism"]
+
+#: The last few paper engines made by as_engine, by the mechanism's id (the engine holds
+#: its mechanism, so an id is not reused while its entry lives).
+_PAPER_ENGINES: OrderedDict[int, PaperEngine] = OrderedDict()
+_PAPER_ENGINES_KEPT = 8
+
+
+def as_engine(obj: MechanismLike) -> EngineModel:
+    """The engine of ``obj``: an engine as it is; the paper's Mechanism wrapped in a
+    :class:`PaperEngine` (the same one for the same mechanism, among the last eight).
+
+    Raises:
+        InvalidArgument: ``obj`` is neither.
+    """
+    from pm_pin.psus.mechanism import Mechanism
+
+    if isinstance(obj, Mechanism):
+        eng = _PAPER_ENGINES.get(id(obj))
+        if eng is None or eng.mech is not obj:
+            eng = PaperEngine(obj)
+            _PAPER_ENGINES[id(obj)] = eng
+            while len(_PAPER_ENGINES) > _PAPER_ENGINES_KEPT:
+                _PAPER_ENGINES.popitem(last=False)
+        else:
+            _PAPER_ENGINES.move_to_end(id(obj))
+        return eng
+    if isinstance(obj, EngineModel):
+        return obj
+    raise InvalidArgument(
+        "mechanism",
+        "must be the paper's Mechanism or an engine (ChainEngine, PaperEngine), "
+        f"got {type(obj).__name__}",
+    )

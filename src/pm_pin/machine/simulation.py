@@ -9,7 +9,8 @@ J (2 pi / l)^2; the closed chain is integrated by
 
 - :func:`simulate_drive`: the 3-PSU/S under the paper's
   :class:`~pm_pin.drive.Drive` (:meth:`~pm_pin.drive.Drive.commanded_force`,
-  rail friction included), through :meth:`pm_pin.psus.dynamics.Dynamics.simulate`;
+  rail friction included), through its engine's forward dynamics
+  (:meth:`pm_pin.machine.engines.PaperEngine.simulate`, the closed chain's);
 - :func:`simulate_machine_drive`: any machine file following a plan, each
   actuator under its own :class:`~pm_pin.drive.transmission.AxisDrive`
   (:meth:`~pm_pin.drive.transmission.AxisDrive.commanded_effort`).
@@ -27,12 +28,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from pm_pin.chain.dynamics import SimulationResult
 from pm_pin.drive.drive import Drive
-from pm_pin.psus.dynamics import FloatArray, MechanismSimulation
+from pm_pin.machine.protocol import FloatArray
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.engines import MechanismLike, PaperSimulation
     from pm_pin.machine.model import Machine
     from pm_pin.machine.moves import TaskPath
-    from pm_pin.psus.mechanism import Mechanism
 
 #: A stepper law: (commanded, actual, rate) per axis -> (effort, lost-step flags).
 StepperLaw = Callable[[ArrayLike, ArrayLike, ArrayLike], tuple[FloatArray, NDArray[np.bool_]]]
@@ -70,7 +71,7 @@ def stepper_effort(
 
 
 def simulate_drive(
-    mech: Mechanism,
+    mech: MechanismLike,
     command: Callable[[float], ArrayLike],
     duration: float,
     drive: Drive | None = None,
@@ -78,10 +79,12 @@ def simulate_drive(
     R0: ArrayLike | None = None,
     kp: float | None = None,
     kd: float | None = None,
-) -> MechanismSimulation:
+) -> PaperSimulation:
     """Simulate ``mech`` for ``duration`` [s] from rest at R0 (default home) under steppers.
 
     Args:
+        mech: The paper's Mechanism or its :class:`~pm_pin.machine.engines.PaperEngine`
+            (a machine file runs under :func:`simulate_machine_drive`).
         command: ``command(t) -> (3,)`` commanded slider travels [m].
         drive: The drive of every axis (default :class:`~pm_pin.drive.Drive`).
         dt: Time step [s]; kp, kd: Baumgarte gains (see
@@ -89,14 +92,30 @@ def simulate_drive(
 
     Returns:
         The simulation, with ``lost_steps`` per axis (a rotor that lagged its
-        command by more than 90 electrical degrees at some time).
+        command by more than 90 electrical degrees at some time): the closed
+        chain's :class:`~pm_pin.psus.dynamics.MechanismSimulation`.
+
+    Raises:
+        EngineUnsupported: ``mech`` is a machine file's engine.
     """
+    from pm_pin.machine.engines import EngineUnsupported, PaperEngine, as_engine
+
+    eng = as_engine(mech)
+    if not isinstance(eng, PaperEngine):
+        raise EngineUnsupported(
+            type(eng).__name__,
+            "simulate_drive",
+            "it runs the paper's mechanism; a machine "
+            "file runs under pm_pin.machine.simulation.simulate_machine_drive",
+        )
     drv = Drive() if drive is None else drive
-    dyn = mech.dynamics()
-    lost = np.zeros(3, dtype=bool)
-    effort = stepper_effort(command, drv.commanded_force, dyn.idx_s, dyn.travel_offset, lost)
-    res = dyn.simulate(
-        duration, effort, dt, R0=R0, armature=np.full(3, drv.reflected_armature()), kp=kp, kd=kd
+    idx, offset, idx_v = eng.actuated_coordinates()
+    na = eng.n_actuated
+    lost = np.zeros(na, dtype=bool)
+    effort = stepper_effort(command, drv.commanded_force, idx, offset, lost, idx_v)
+    start = None if R0 is None else (eng.home_pose()[0], R0)
+    res = eng.simulate(
+        duration, effort, dt, start, armature=np.full(na, drv.reflected_armature()), kp=kp, kd=kd
     )
     return replace(res, lost_steps=tuple(bool(x) for x in lost))
 

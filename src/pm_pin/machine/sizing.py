@@ -17,14 +17,14 @@ from pm_pin.drive.sizing import AxisSizing, SizingReport, plot_sizing, size_prof
 from pm_pin.trajectory import RATE_ERROR_MAX, check_rates
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
     from pm_pin.trajectory import OrientationTrajectory
 
 __all__ = ["AxisSizing", "SizingReport", "plot_sizing", "size_drive"]
 
 
 def size_drive(
-    mech: Mechanism,
+    mech: MechanismLike,
     traj: OrientationTrajectory,
     drive: Drive | None = None,
     max_rate_error: float | None = RATE_ERROR_MAX,
@@ -43,12 +43,12 @@ def size_drive(
     check (for a caller that made it).
     """
     from pm_pin.chain.dynamics import ForceProfile
-    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.machine.engines import as_engine
     from pm_pin.machine.protocol import PoseMotion
 
     if max_rate_error is not None:
         check_rates(traj, max_rate_error)
-    eng = PaperEngine(mech)  # the shared path: the same motion and efforts as any machine's
+    eng = as_engine(mech)  # the shared path: the same motion and efforts as any machine's
     m_eff, payload = eng.effective_inertia(), eng.payload_kg
 
     def sized(motion: OrientationTrajectory) -> SizingReport:

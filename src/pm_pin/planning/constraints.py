@@ -50,7 +50,7 @@ from pm_pin.planning.envelope import TorqueBands, torque_bands
 from pm_pin.planning.path import PathSamples
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
 
 FloatArray = NDArray[np.float64]
 
@@ -178,22 +178,25 @@ class PathDynamics:
         return self.force_u * u[:, None] + self.force_x * x[:, None] + self.force_0
 
 
-def path_dynamics(mech: Mechanism, samples: PathSamples) -> PathDynamics:
+def path_dynamics(mech: MechanismLike, samples: PathSamples) -> PathDynamics:
     """Slider motion and force coefficients of ``mech`` along ``samples``.
 
-    Three passes of the closed-form inverse dynamics: at rest (F_0), with
-    omega_dot = w (u = 1, x = 0) and with (omega, omega_dot) = (w, w') (u = 0,
-    x = 1); the differences are F_u and F_x.
+    Three passes of the engine's inverse dynamics
+    (:func:`~pm_pin.machine.protocol.path_efforts`; the paper's Mechanism: the
+    closed form's, :class:`~pm_pin.machine.engines.PaperEngine`): at rest (F_0),
+    with omega_dot = w (u = 1, x = 0) and with (omega, omega_dot) = (w, w')
+    (u = 0, x = 1); the differences are F_u and F_x. The poses are the samples'
+    orientations about the engine's home position.
     """
-    dyn = mech.dynamics()
+    from pm_pin.machine.engines import as_engine
+    from pm_pin.machine.protocol import path_efforts
+
+    eng = as_engine(mech)
     R, w, ws = samples.R, samples.w, samples.w_s
-    st0 = dyn.motion_state(R)
-    stu = dyn.motion_state(R, 0.0, w)
-    stx = dyn.motion_state(R, w, ws)
-    f0 = dyn.efforts(st0.q, st0.v, st0.a, st0.V)
-    fu = dyn.efforts(stu.q, stu.v, stu.a, stu.V) - f0
-    fx = dyn.efforts(stx.q, stx.v, stx.a, stx.V) - f0
-    return PathDynamics(samples, stx.s, stx.sdot, stx.sddot, fu, fx, f0)
+    P = np.broadcast_to(eng.home_pose()[0], (len(R), 3))
+    z = np.zeros((len(R), 3))
+    mx, fu, fx, f0 = path_efforts(eng, P, R, z, w, z, ws)
+    return PathDynamics(samples, mx.position, mx.rate, mx.acceleration, fu, fx, f0)
 
 
 @dataclass(frozen=True)

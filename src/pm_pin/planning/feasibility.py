@@ -19,13 +19,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pm_pin.errors import InfeasiblePath, UnreachablePose
+from pm_pin.errors import InfeasiblePath
 from pm_pin.planning.constraints import PathDynamics, PlanLimits, Rows
 from pm_pin.planning.path import PathSamples
 from pm_pin.rotations import euler_xyz
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
 
 #: Default largest type I / type II condition number a planned path may reach.
 DEFAULT_MAX_CONDITION = 100.0
@@ -37,38 +37,45 @@ def _xyz_deg(R: np.ndarray) -> tuple[float, float, float]:
 
 
 def check_poses(
-    mech: Mechanism,
+    mech: MechanismLike,
     samples: PathSamples,
     lim: PlanLimits,
     max_condition: float = DEFAULT_MAX_CONDITION,
 ) -> None:
-    """Raise :class:`~pm_pin.errors.InfeasiblePath` at the first pose no timing can run."""
+    """Raise :class:`~pm_pin.errors.InfeasiblePath` at the first pose no timing can run.
+
+    ``mech``: the paper's Mechanism or an engine (:func:`~pm_pin.machine.engines.as_engine`);
+    the poses are the path's orientations about the engine's home position.
+    """
+    from pm_pin.machine.engines import as_engine
+
+    eng = as_engine(mech)
     R, s = samples.R, samples.s
-    travel, valid = mech.ik(R, on_unreachable="mask")
+    P = np.broadcast_to(eng.home_pose()[0], (len(R), 3))
+    travel, valid = eng.ik_poses(P, R)
     if not np.all(valid):
         n = int(np.argmin(valid))
-        try:
-            mech.ik(R[n])
-        except UnreachablePose as exc:
+        why = eng.why_unreachable(P[n], R[n])
+        if why is not None:
             raise InfeasiblePath(
                 float(s[n]),
                 _xyz_deg(R[n]),
                 "unreachable",
-                exc.leg,
-                f"{exc} (outside the workspace)",
-            ) from None
+                why[0],
+                f"{why[1]} (outside the workspace)",
+            )
     if lim.joints is not None:
         rail_margin_mm = lim.joints.rail_margin_mm
         margin = rail_margin_mm * 1e-3
-        rail = mech.geometry.rail_length
-        low = travel < margin
+        lo, rail = eng.lower + margin, eng.upper  # the rails: travel 0 .. rail length
+        low = travel < lo
         high = travel > rail - margin
         bad = low | high
         if np.any(bad):
             n, i = (int(v) for v in np.argwhere(bad)[0])
             side = (
-                f"{(margin - travel[n, i]) * 1e3:.3f} mm below its lower joint limit "
-                f"{margin * 1e3:g} mm"
+                f"{(lo[i] - travel[n, i]) * 1e3:.3f} mm below its lower joint limit "
+                f"{lo[i] * 1e3:g} mm"
                 if low[n, i]
                 else f"{(travel[n, i] - rail[i] + margin) * 1e3:.3f} mm past its upper joint "
                 f"limit {(rail[i] - margin) * 1e3:.3f} mm"
@@ -82,14 +89,14 @@ def check_poses(
                 f"{rail_margin_mm:g} mm at each end, as pm-pin export linuxcnc writes; "
                 "--limits drive drops it)",
             )
-    rep = mech.singularity_report(R, travel)
-    k1 = np.max(rep.type1_condition, axis=1)
-    k2 = rep.type2_condition
+    rep = eng.leg_conditioning(P, R, travel)
+    k1 = np.max(rep.type1, axis=1)
+    k2 = rep.type2
     bad = (k1 > max_condition) | (k2 > max_condition) | ~np.isfinite(k1) | ~np.isfinite(k2)
     if np.any(bad):
         n = int(np.argmax(bad))
         if k1[n] > max_condition or not np.isfinite(k1[n]):
-            leg = int(np.argmax(rep.type1_condition[n])) + 1
+            leg = int(np.argmax(rep.type1[n])) + 1
             why = (
                 f"type I singularity: rod {leg} nearly perpendicular to its rail (condition "
                 f"number {k1[n]:.4g} > {max_condition:g})"

@@ -47,7 +47,7 @@ from pm_pin.planning.path import PathSamples
 from pm_pin.planning.timing import TimedPath
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
 
 FloatArray = NDArray[np.float64]
 
@@ -100,7 +100,7 @@ def moving_average(timing: TimedPath, tau: float) -> TimedPath:
     return TimedPath(timing.path, knots, np.clip(sf, 0.0, 1.0), sdf, sddf, jf)
 
 
-def _dense_dynamics(mech: Mechanism, timing: TimedPath, n: int) -> PathDynamics:
+def _dense_dynamics(mech: MechanismLike, timing: TimedPath, n: int) -> PathDynamics:
     s = np.linspace(0.0, 1.0, n)
     return path_dynamics(mech, timing.path.evaluate(s))
 
@@ -248,7 +248,7 @@ def smooth_and_slow(timing: TimedPath, factor: Factor, windows: int = 16) -> Tim
 
 
 def limit_jerk(
-    mech: Mechanism,
+    mech: MechanismLike,
     timing: TimedPath,
     lim: PlanLimits,
     max_jerk: float,
@@ -257,7 +257,7 @@ def limit_jerk(
     """The shortest smoothed and slowed-down ``timing`` with every slider's |jerk| <= ``max_jerk``.
 
     Args:
-        mech: The mechanism.
+        mech: The paper's Mechanism or an engine (:func:`~pm_pin.machine.engines.as_engine`).
         timing: A grid timing (constant s'' per segment), e.g. a plan's optimum.
         lim: The limits it met.
         max_jerk: Slider jerk limit [m/s^3].

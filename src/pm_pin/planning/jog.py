@@ -33,7 +33,7 @@ from pm_pin.drive.limits import joint_limits
 from pm_pin.trajectory import OrientationTrajectory, from_rotations
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
 
 FloatArray = NDArray[np.float64]
 
@@ -138,7 +138,7 @@ def ruckig_slider_move(
 
 
 def jog(
-    mech: Mechanism,
+    mech: MechanismLike,
     R_start: ArrayLike,
     R_goal: ArrayLike,
     limits: JogLimits | None = None,
@@ -149,7 +149,8 @@ def jog(
     See the module docstring for what a jog does and does not guarantee.
 
     Args:
-        mech: The mechanism.
+        mech: The paper's Mechanism or an engine with three actuators (the poses are
+            orientations about its home position).
         R_start, R_goal: The two orientations, (3, 3) each.
         limits: Per-slider limits (default :func:`jog_limits` of the default drive).
         samples: Samples of the result, evenly spaced in time (2001: dense enough that the
@@ -157,11 +158,15 @@ def jog(
     """
     import time
 
+    from pm_pin.machine.engines import as_engine
+
+    eng = as_engine(mech)
     lim = jog_limits() if limits is None else limits
     R0 = validate.rotations(R_start, "R_start")
     R1 = validate.rotations(R_goal, "R_goal")
     n = validate.integer(samples, "samples", lo=3)
-    s0, s1 = mech.ik(R0), mech.ik(R1)
+    home = eng.home_pose()[0]
+    s0, s1 = eng.ik_checked(home, R0), eng.ik_checked(home, R1)
     t0 = time.perf_counter()
     traj = ruckig_slider_move(s0, s1, lim)
     elapsed = time.perf_counter() - t0
@@ -169,5 +174,5 @@ def jog(
     t = np.linspace(0.0, T, n)
     state = np.array([traj.at_time(float(ti)) for ti in t])
     travel, rate, acc = state[:, 0], state[:, 1], state[:, 2]
-    R = mech.fk_trajectory(travel, guess=R0)
+    R = eng.fk_path(travel, guess=(home, R0))[1]
     return Jog(T, t, travel, rate, acc, R, lim, elapsed)

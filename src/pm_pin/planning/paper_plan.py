@@ -30,7 +30,6 @@ What is the paper's own, and why:
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -52,10 +51,10 @@ from pm_pin.planning.path import OrientationPath, PathSamples
 from pm_pin.planning.topp import Plan, _checked_poses, _plan_on_grid
 
 if TYPE_CHECKING:  # pragma: no cover
+    from pm_pin.machine.engines import MechanismLike
     from pm_pin.machine.model import Machine
     from pm_pin.machine.moves import PathPoses
     from pm_pin.planning.machine_topp import MachinePlan
-    from pm_pin.psus.mechanism import Mechanism
 
 
 #: The paper planner's stopping rule: a later pass only while it could gain 1e-4 of the
@@ -83,15 +82,14 @@ class OrientationTaskPath:
         return PathPoses(ps.s, P, ps.R, z, ps.w, z, ps.w_s)
 
 
-def paper_machine(mech: Mechanism, drive: Drive, joints: JointLimits | None = None) -> Machine:
+def paper_machine(mech: MechanismLike, drive: Drive, joints: JointLimits | None = None) -> Machine:
     """The paper's machine for ``mech`` and ``drive``: its chain, three slider actuators
     (travel 0 .. rail length [m], offsets as ``machines/psus_paper``), each on an
     :class:`~pm_pin.drive.transmission.AxisDrive` of ``drive`` (its peak current the
     driver's, :attr:`~pm_pin.drive.Drive.phase_current_peak`) and ``joints``' speed and acceleration
-    (default: none, i.e. unbounded)."""
-    from pm_pin.machine.file import ActuatorSpec, MachineSpec
-    from pm_pin.machine.model import Machine
-    from pm_pin.psus import description
+    (default: none, i.e. unbounded); built by the engine
+    (:meth:`~pm_pin.machine.engines.PaperEngine.as_machine`)."""
+    from pm_pin.machine.engines import as_engine
 
     axis = AxisDrive(
         drive.motor,
@@ -102,38 +100,11 @@ def paper_machine(mech: Mechanism, drive: Drive, joints: JointLimits | None = No
     )
     vmax = np.inf if joints is None else joints.max_velocity
     amax = np.inf if joints is None else joints.max_acceleration
-    rails = np.asarray(mech.geometry.rail_length, dtype=float)
-    acts = tuple(
-        ActuatorSpec(
-            description.slider_joint(i),
-            "prismatic",
-            float(s0),
-            float(s0),
-            0.0,
-            float(rails[i]),
-            float(vmax),
-            float(amax),
-            axis,
-        )
-        for i, s0 in enumerate(description.travel_at_zero(mech.params))
-    )
-    spec = MachineSpec(
-        path=Path("psus_paper"),
-        name="psus_paper",
-        description="the paper's 3-PSU/S (pm-pin plan)",
-        urdf=Path(description.URDF_NAME),
-        closures=Path(description.YAML_NAME),
-        tool_frame="platform",
-        task=("A", "B", "C"),
-        home_task=(0.0, 0.0, 0.0),
-        payload=0.0,
-        actuators=acts,
-    )
-    return Machine(spec, mech.pinocchio())
+    return as_engine(mech).as_machine(axis, float(vmax), float(amax))
 
 
 def plan_paper(
-    mech: Mechanism,
+    mech: MechanismLike,
     path: OrientationPath,
     drive: Drive | None = None,
     *,
@@ -150,16 +121,16 @@ def plan_paper(
     Raises:
         InfeasiblePath: A pose no timing can run, or a force a motor cannot hold at rest.
     """
-    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.machine.engines import as_engine
     from pm_pin.machine.protocol import InfeasibleMotion
     from pm_pin.planning.machine_topp import plan_machine
 
+    eng = as_engine(mech)
     lim = plan_limits(drive, limits, joints, guard)
     d = lim.drive
-    s, samples = _checked_poses(mech, path, lim, grid, max_condition)
+    s, samples = _checked_poses(eng, path, lim, grid, max_condition)
     n = len(s)
-    machine = paper_machine(mech, d, lim.joints)
-    eng = PaperEngine(mech)
+    machine = paper_machine(eng, d, lim.joints)
     task_path = OrientationTaskPath(path, eng.home_pose()[0])
     try:
         mp = plan_machine(
@@ -180,11 +151,11 @@ def plan_paper(
         k = exc.sample
         detail = str(exc).split(": ", 1)[-1]
         raise InfeasiblePath(float(s[k]), _xyz_deg(samples.R[k]), exc.reason, 0, detail) from None
-    return plan_from_machine(mech, path, samples, mp, lim, max_jerk, machine)
+    return plan_from_machine(eng, path, samples, mp, lim, max_jerk, machine)
 
 
 def plan_from_machine(
-    mech: Mechanism,
+    mech: MechanismLike,
     path: OrientationPath,
     samples: PathSamples,
     mp: MachinePlan,

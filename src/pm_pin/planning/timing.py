@@ -26,7 +26,7 @@ from pm_pin.planning.path import OrientationPath, PathSamples
 from pm_pin.trajectory import OrientationTrajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
 
 FloatArray = NDArray[np.float64]
 
@@ -98,19 +98,26 @@ class TimedPath:
             self.s_dddot / k**3,
         )
 
-    def command(self, mech: Mechanism, dt: float = 1e-4) -> Callable[[float], FloatArray]:
+    def command(self, mech: MechanismLike, dt: float = 1e-4) -> Callable[[float], FloatArray]:
         """Slider travels [m] against time, ``command(t) -> (3,)``, for a stepper simulation.
 
         The travels are computed on a grid of step ``dt`` [s] and interpolated
         linearly (the error is of order (v dt)^2 / lead, far below a microstep).
+        ``mech``: the paper's Mechanism or an engine (the actuated values of the
+        orientations about its home position, one per actuator).
         """
+        from pm_pin.machine.engines import as_engine
+
+        eng = as_engine(mech)
         step = validate.positive(dt, "dt", "s")
         n = max(int(np.ceil(self.duration / step)) + 1, 2)
         tt = np.linspace(0.0, self.duration, n)
-        travel = mech.ik(self.samples(tt)[0].R)
+        R = self.samples(tt)[0].R
+        travel = eng.ik_checked(np.broadcast_to(eng.home_pose()[0], (n, 3)), R)
+        axes = range(travel.shape[1])
 
         def command(t: float) -> FloatArray:
-            return np.array([np.interp(t, tt, travel[:, i]) for i in range(3)])
+            return np.array([np.interp(t, tt, travel[:, i]) for i in axes])
 
         return command
 

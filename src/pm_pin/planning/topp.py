@@ -65,7 +65,7 @@ from pm_pin.planning.toppra_adapter import solve_grid
 from pm_pin.trajectory import OrientationTrajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.machine.engines import MechanismLike
 
 FloatArray = NDArray[np.float64]
 
@@ -276,7 +276,7 @@ def _ensure_rest_feasible(
 
 
 def _checked_poses(
-    mech: Mechanism, path: OrientationPath, lim: PlanLimits, grid: int, max_condition: float
+    mech: MechanismLike, path: OrientationPath, lim: PlanLimits, grid: int, max_condition: float
 ) -> tuple[FloatArray, PathSamples]:
     """The grid s [-] of ``grid`` points on ``path`` and its poses, checked
     (:func:`~pm_pin.planning.feasibility.check_poses`, condition numbers up to
@@ -293,7 +293,7 @@ def _checked_poses(
 
 
 def time_optimal(
-    mech: Mechanism,
+    mech: MechanismLike,
     path: OrientationPath,
     drive: Drive | None = None,
     *,
@@ -307,7 +307,7 @@ def time_optimal(
     """The fastest timing of ``path`` from rest to rest within the limits of ``drive``.
 
     Args:
-        mech: The mechanism.
+        mech: The paper's Mechanism or an engine (:func:`~pm_pin.machine.engines.as_engine`).
         path: The orientation path (:mod:`pm_pin.planning.path`).
         drive: Motor, screw, driver and step generator of every axis (default
             :class:`~pm_pin.drive.Drive`), the same object ``size`` uses.
@@ -364,7 +364,7 @@ def time_optimal(
 
 
 def _plan_on_grid(
-    mech: Mechanism,
+    mech: MechanismLike,
     path: OrientationPath,
     pd: PathDynamics,
     lim: PlanLimits,
