@@ -40,7 +40,10 @@ from pm_pin.cli import main
 from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.drive.sizing import size_profile
 from pm_pin.drive.transmission import AxisDrive
+from pm_pin.machine.engines import ChainEngine, EngineUnsupported
 from pm_pin.machine.model import Machine
+from pm_pin.machine.simulation import simulate_drive
+from pm_pin.planning.jog import jog
 from pm_pin.planning.limits import RailFrictionTorque
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.model import PsusModel
@@ -106,6 +109,10 @@ FIVE_BAR = str(MACHINES / "five_bar" / "five_bar.toml")
 
 def _cm() -> Any:
     return MECH.pinocchio()
+
+
+def _chain_engine(name: str) -> ChainEngine:
+    return ChainEngine(Machine.load(MACHINES / name / f"{name}.toml"))
 
 
 Case = tuple[str, Callable[[], Any], type[BaseException], str]
@@ -180,6 +187,19 @@ NOT_ROTATIONS: list[Case] = [
     ),
     ("workspace-evaluate", lambda: LimitEvaluator(MECH).evaluate(NOT_ROT), InvalidArgument, "rot"),
     ("workspace-limits", lambda: evaluate_limits(MECH, REFLECT), InvalidArgument, "reflection"),
+    # the planner's entry points take the paper's Mechanism or an engine (as_engine)
+    (
+        "jog-not-a-mechanism",
+        lambda: jog("psus_paper", EYE, EYE),
+        InvalidArgument,
+        "must be the paper's Mechanism or an engine (ChainEngine, PaperEngine), got str",
+    ),
+    (
+        "stepper-run-of-a-machine-engine",
+        lambda: simulate_drive(_chain_engine("psus_paper"), lambda t: np.zeros(3), 0.01),
+        EngineUnsupported,
+        "ChainEngine.simulate_drive is not available",
+    ),
 ]
 
 # ------------------------------------------------------------------ 2. numbers never validated

@@ -114,6 +114,61 @@ def test_no_import_cycle_inside_a_subpackage() -> None:
             visit(m, [])
 
 
+#: The parts above ``chain`` that reach the paper's closed form only through an engine
+#: (:mod:`pm_pin.machine.engines`: ``as_engine``, ``PaperEngine``), and the modules there
+#: exempt. ``machine.engines`` *is* the paper's implementation of the protocol;
+#: ``machine.workspace`` classifies the paper's poses with its ``LimitEvaluator`` and is
+#: being reworked on its own (issue 24's workspace part), so it is left out here.
+THROUGH_THE_ENGINE = ("planning", "machine", "drive")
+ENGINE_EXEMPT = {"pm_pin.machine.engines", "pm_pin.machine.workspace"}
+
+
+def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() -> None:
+    """planning/*, machine/* (but engines.py and workspace.py) and drive/* import nothing
+    of ``pm_pin.psus``, not even for type hints (issue 24: "no module above chain calls the
+    paper's classes except through the protocol"). Their entry points still take the
+    paper's ``Mechanism`` and wrap it (``as_engine``).
+
+    Above ``chain``, these still use the paper's classes by design:
+
+    - the paper's own exports: ``export/linuxcnc.py`` (its C kinematics module and HAL
+      files from ``MechanismParams``), ``export/mjcf.py`` and ``export/mujoco_engine.py``
+      (its MJCF), ``export/linuxcnc_driver.py`` (drives that configuration);
+    - ``calibration/*``: fits ``MechanismParams`` to measurements;
+    - ``study/*``: design studies vary ``MechanismParams`` (tilt cone, torsion, GCI);
+    - ``reproduce.py``: the paper's figures and tables from its mechanism;
+    - ``cli/*``: builds the paper's ``Mechanism`` from the flags and hands it over.
+    """
+    checked = [
+        m
+        for m in IMPORTS
+        if _part(m) in THROUGH_THE_ENGINE and m not in ENGINE_EXEMPT and m != "pm_pin"
+    ]
+    assert len(checked) > 20, checked  # the three parts were found
+    bad = {m: sorted(d for d in IMPORTS[m] if _part(d) == "psus") for m in checked}
+    bad = {m: d for m, d in bad.items() if d}
+    assert not bad, f"import pm_pin.psus (reach it through machine.engines.as_engine): {bad}"
+    # nor call the Mechanism they were handed, or the one an engine holds (eng.mech)
+    calls = {}
+    for m in checked:
+        path = SRC.parent.joinpath(*m.split(".")).with_suffix(".py")
+        if not path.exists():
+            path = path.with_suffix("") / "__init__.py"
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        hits = [
+            f"{node.lineno}: .{node.attr}"
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute)
+            and (
+                node.attr == "mech"
+                or (isinstance(node.value, ast.Name) and node.value.id == "mech")
+            )
+        ]
+        if hits:
+            calls[m] = hits
+    assert not calls, f"the paper's Mechanism used directly (go through its engine): {calls}"
+
+
 @pytest.mark.integration
 def test_the_chain_engine_loads_nothing_of_the_mechanism() -> None:
     code = (

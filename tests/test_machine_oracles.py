@@ -505,6 +505,88 @@ def test_the_paper_engine_conditioning_is_finite_in_one_mode_and_worst_leg_type_
     assert np.isfinite(np.linalg.cond(pe.actuation_jacobian(P, R))).all()
 
 
+# ==================================== the engines beyond the protocol (the paper's planner)
+def test_both_engines_answer_the_papers_planner_alike_on_its_machine() -> None:
+    from pm_pin.errors import UnreachablePose
+    from pm_pin.machine.engines import EngineUnsupported
+
+    pe, ce = paper_pair()
+    R = _rotations()
+    P = np.broadcast_to(pe.home_pose()[0], (3, 3)).copy()
+    # IK that raises: the closed form against the machine file's chain, batch and one pose
+    np.testing.assert_allclose(pe.ik_checked(P, R), ce.ik_checked(P, R), atol=1e-9)
+    one = pe.ik_checked(P[1], R[1])
+    assert one.shape == (3,)
+    np.testing.assert_allclose(one, ce.ik_checked(P[1], R[1]), atol=1e-9)
+    assert pe.why_unreachable(P[2], R[2]) is None and ce.why_unreachable(P[2], R[2]) is None
+    # 69 deg about X: slider 3 past its rail's end, which the chain's IK does not know
+    # (the rails are its actuators' limits, lower .. upper); at 92 deg neither reaches
+    past, far = rot(0, 1.2), rot(0, 1.6)
+    assert ce.why_unreachable(P[0], past) is None and ce.ik_checked(P[0], past)[2] > pe.upper[2]
+    for R_out in (past, far):
+        leg, why = pe.why_unreachable(P[0], R_out)
+        assert leg == 3 and why.startswith("leg 3 cannot reach") and "past D_3" in why
+    axis, text = ce.why_unreachable(P[0], far)
+    assert axis == 0 and "out of reach" in text
+    with pytest.raises(UnreachablePose):
+        pe.ik_checked(P[:2], np.stack([R[0], far]))
+    with pytest.raises(InfeasibleMotion, match="sample 1"):
+        ce.ik_checked(P[:2], np.stack([R[0], far]))
+    # per-leg type I, at the travels given (the closed form checks they close the legs)
+    travel = pe.ik_checked(P, R)
+    lc = pe.leg_conditioning(P, R, travel)
+    assert lc.type1.shape == (3, 3) and (lc.type1 >= 1.0).all()
+    np.testing.assert_allclose(np.max(lc.type1, axis=1), pe.conditioning(P, R).type1)
+    with pytest.raises(InvalidArgument, match="does not close the legs"):
+        pe.leg_conditioning(P, R, travel + 0.01)
+    with pytest.raises(EngineUnsupported, match=r"ChainEngine\.leg_conditioning"):
+        ce.leg_conditioning(P, R)
+
+
+def test_both_engines_simulate_the_paper_machine_alike_and_build_it_alike() -> None:
+    pe, ce = paper_pair()
+    R0 = rot(0, 0.1) @ rot(1, -0.05)
+    start = (pe.home_pose()[0], R0)
+    runs = []
+    for eng in (pe, ce):
+        idx, offset, _ = eng.actuated_coordinates()
+
+        def effort(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return -0.5 * np.ones(3)  # the same constant slider forces [N] on both
+
+        res = eng.simulate(0.02, effort, 5e-4, start)
+        runs.append(res.q[:, idx] + offset)
+        np.testing.assert_allclose(runs[-1][0], pe.ik_checked(start[0], R0), atol=1e-9)
+    assert np.ptp(runs[0][:, 0]) > 1e-6  # it moves
+    np.testing.assert_allclose(runs[0], runs[1], atol=1e-7)
+    # the paper's machine built from the closed form against the machine file
+    axis = ce.machine.actuators[0].drive
+    built = pe.as_machine(axis, 0.1, 2.0)
+    same = ce.as_machine(axis, 0.1, 2.0)
+    for a, b, f in zip(
+        built.spec.actuators, same.spec.actuators, ce.machine.spec.actuators, strict=True
+    ):
+        assert a.joint == b.joint == f.joint and a.drive is axis and b.drive is axis
+        assert (a.max_velocity, a.max_acceleration) == (b.max_velocity, b.max_acceleration)
+        assert a.max_velocity == 0.1 and a.max_acceleration == 2.0
+        for key in ("offset", "home", "lower", "upper"):
+            assert getattr(a, key) == pytest.approx(getattr(f, key), abs=1e-9), key
+            assert getattr(b, key) == getattr(f, key), key
+
+
+def test_as_engine_wraps_a_mechanism_once_and_passes_engines_through() -> None:
+    from pm_pin.machine.engines import as_engine
+    from pm_pin.psus.mechanism import Mechanism
+
+    pe, ce = paper_pair()
+    assert as_engine(ce) is ce and as_engine(pe) is pe
+    mech = Mechanism()
+    eng = as_engine(mech)
+    assert isinstance(eng, PaperEngine) and eng.mech is mech and as_engine(mech) is eng
+    other = Mechanism()
+    assert as_engine(other) is not eng and as_engine(other).mech is other
+
+
 # ============================================================== limits: rows by hand
 def _axis_path(
     d1: list[list[float]], d2: list[list[float]] | None = None, drives: tuple = ()
