@@ -133,7 +133,8 @@ def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() ->
 
     - the paper's own exports: ``export/linuxcnc.py`` (its C kinematics module and HAL
       files from ``MechanismParams``), ``export/mjcf.py`` and ``export/mujoco_engine.py``
-      (its MJCF), ``export/linuxcnc_driver.py`` (drives that configuration);
+      (its MJCF), ``export/linuxcnc_driver.py`` (drives that configuration; it imports
+      nothing of pm_pin itself);
     - ``calibration/*``: fits ``MechanismParams`` to measurements;
     - ``study/*``: design studies vary ``MechanismParams`` (tilt cone, torsion, GCI);
     - ``reproduce.py``: the paper's figures and tables from its mechanism;
