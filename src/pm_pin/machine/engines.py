@@ -543,6 +543,7 @@ class ChainEngine:
     def _one_or_many(
         self, position: FloatArray, R: FloatArray
     ) -> tuple[FloatArray, FloatArray, bool]:
+        """N poses as they are, or one pose ((3,), (3, 3)) as a batch of one; and which."""
         P, RR = np.asarray(position, float), np.asarray(R, float)
         one = RR.ndim == 2
         return (P.reshape(1, 3), RR.reshape(1, 3, 3), True) if one else (P, RR, False)

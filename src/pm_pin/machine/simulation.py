@@ -105,8 +105,8 @@ def simulate_drive(
         raise EngineUnsupported(
             type(eng).__name__,
             "simulate_drive",
-            "it runs the paper's mechanism; a machine "
-            "file runs under pm_pin.machine.simulation.simulate_machine_drive",
+            "it runs the paper's mechanism; "
+            "a machine file runs under pm_pin.machine.simulation.simulate_machine_drive",
         )
     drv = Drive() if drive is None else drive
     idx, offset, idx_v = eng.actuated_coordinates()
