@@ -897,8 +897,10 @@ _PAPER_ENGINES_KEPT = 8
 
 
 def as_engine(obj: MechanismLike) -> EngineModel:
-    """The engine of ``obj``: an engine as it is; the paper's Mechanism wrapped in a
-    :class:`PaperEngine` (the same one for the same mechanism, among the last eight).
+    """The engine of ``obj``: the paper's Mechanism wrapped in a :class:`PaperEngine`
+    (the same one for the same mechanism, among the last eight); any
+    :class:`~pm_pin.machine.protocol.MechanismModel` as it is (the paper's planner then
+    calls :class:`EngineModel`'s methods of it, which both engines have).
 
     Raises:
         InvalidArgument: ``obj`` is neither.
@@ -915,8 +917,8 @@ def as_engine(obj: MechanismLike) -> EngineModel:
         else:
             _PAPER_ENGINES.move_to_end(id(obj))
         return eng
-    if isinstance(obj, EngineModel):
-        return obj
+    if isinstance(obj, MechanismModel):
+        return obj  # type: ignore[return-value]
     raise InvalidArgument(
         "mechanism",
         "must be the paper's Mechanism or an engine (ChainEngine, PaperEngine), "
