@@ -18,7 +18,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "pm_pin"
 
 #: Layer of each part of the package: a module may import only from lower layers
-#: or from its own subpackage. Peers on one layer (psus, drive) may not import each other.
+#: or from its own subpackage. Peers on one layer (chain and orientation_workspace, psus and drive)
+#: may not import each other.
 LAYERS = {
     "": 0,  # the package itself: __version__ and lazy names (it imports only _compat)
     "__version__": 0,
@@ -32,6 +33,7 @@ LAYERS = {
     "trajectory": 2,
     "core": 2,
     "chain": 3,
+    "orientation_workspace": 3,  # the orientation searches over any evaluator
     "psus": 4,
     "drive": 4,
     "machine": 5,

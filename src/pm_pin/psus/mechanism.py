@@ -30,6 +30,7 @@ from pm_pin.psus.params import MechanismParams
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.psus.dynamics import Dynamics, RailFriction
     from pm_pin.psus.model import PsusModel
+    from pm_pin.psus.workspace.limits import LimitEvaluator, WorkspaceLimits
 
 
 class Mechanism:
@@ -222,6 +223,14 @@ class Mechanism:
     def dynamics(self) -> Dynamics:
         """Inverse and forward dynamics on the Pinocchio model (built once, on first call)."""
         return self._dynamics
+
+    def orientation_evaluator(self, limits: WorkspaceLimits | None = None) -> LimitEvaluator:
+        """The paper's classifier of orientations with ``limits`` (default
+        :class:`~pm_pin.psus.workspace.WorkspaceLimits`): what the searches of
+        :mod:`pm_pin.orientation_workspace` run on when given this mechanism."""
+        from pm_pin.psus.workspace.limits import LimitEvaluator
+
+        return LimitEvaluator(self, limits)
 
     def inverse_dynamics(
         self,

@@ -46,23 +46,51 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pm_pin import validate
+from pm_pin.orientation_workspace.protocol import BOX_EDGE, CHUNK
 from pm_pin.psus.conditioning import cond_from_gram as _cond_from_gram
 from pm_pin.psus.description import STRUT_RADIUS
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.geometry import Geometry
+    from pm_pin.psus.params import MechanismParams
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int8]
 
 
-CHUNK = 1 << 16
+__all__ = [
+    "BOX_EDGE",
+    "CAUSE_COLORS",
+    "CHUNK",
+    "LimitEvaluator",
+    "PoseLimits",
+    "Reason",
+    "WorkspaceLimits",
+    "evaluate_limits",
+]
+
+
+class MechanismLike(Protocol):
+    """What the checks read of a mechanism: a :class:`pm_pin.psus.mechanism.Mechanism`
+    (named structurally so that the mechanism can build its evaluator,
+    :meth:`~pm_pin.psus.mechanism.Mechanism.orientation_evaluator`, without an import
+    cycle)."""
+
+    @property
+    def geometry(self) -> Geometry:
+        """The built geometry."""
+        ...
+
+    @property
+    def params(self) -> MechanismParams:
+        """The design parameters."""
+        ...
 
 
 class Reason(IntEnum):
@@ -98,8 +126,18 @@ class Reason(IntEnum):
             raise ValueError(f"unknown reason {label!r}; known: {known}") from None
 
 
-#: Cause reported for a limit when the search range ends before any check fails.
-BOX_EDGE = "box_edge"
+#: Colour of each limiting cause in the plots.
+CAUSE_COLORS = {
+    Reason.ROD_REACH: "tab:red",
+    Reason.RAIL_START: "tab:orange",
+    Reason.RAIL_END: "tab:brown",
+    Reason.U_JOINT_LIMIT: "tab:purple",
+    Reason.S_JOINT_LIMIT: "tab:pink",
+    Reason.ROD_ROD_CLEARANCE: "tab:olive",
+    Reason.ROD_STRUT_CLEARANCE: "tab:cyan",
+    Reason.TYPE1_SINGULARITY: "tab:blue",
+    Reason.TYPE2_SINGULARITY: "black",
+}
 
 
 @dataclass(frozen=True)
@@ -231,9 +269,19 @@ class LimitEvaluator:
 
     Build it once, call :meth:`evaluate` (rotation matrices) or :meth:`codes`
     (a lean pose-level answer) many times. All lengths in [m], angles in [rad].
+
+    It is the paper's
+    :class:`~pm_pin.orientation_workspace.protocol.OrientationEvaluator` (causes
+    :class:`Reason`, the leg 1..3 that limits, kappa = cond(J)), so the searches of
+    :mod:`pm_pin.orientation_workspace` run on it.
     """
 
-    def __init__(self, mech: Mechanism, limits: WorkspaceLimits | None = None) -> None:
+    #: The cause codes of :meth:`codes` (the protocol's ``reasons``).
+    reasons = Reason
+    #: Plot colour per cause (the protocol's ``cause_colors``).
+    cause_colors = CAUSE_COLORS
+
+    def __init__(self, mech: MechanismLike, limits: WorkspaceLimits | None = None) -> None:
         self.limits = lim = WorkspaceLimits() if limits is None else limits
         g = mech.geometry
         L = np.asarray(g.rod_lengths, dtype=float)  # per leg (as built; the design's L)
@@ -421,6 +469,20 @@ class LimitEvaluator:
             kj[lo:hi] = np.where(reason[lo:hi] == 0, ch.kappa_j, np.nan)
         return reason.reshape(shape), leg.reshape(shape), kj.reshape(shape)
 
+    def codes_columns(
+        self, X: FloatArray, lean: bool = True
+    ) -> tuple[IntArray, IntArray, FloatArray]:
+        """:meth:`codes` of the poses whose row-major vec(R) are the columns of ``X`` (9, n),
+        in one chunk and unchecked (the grid scan builds them exactly); ``lean`` as
+        :meth:`_chunk`'s (False: every check on every pose, the same codes)."""
+        ch = self._chunk(X, lean=lean)
+        code, leg = self._pose_code(ch.leg_reason)
+        return code, leg, np.where(code == 0, ch.kappa_j, np.nan)
+
+    def limits_report(self) -> dict[str, float | None]:
+        """The limits checked, in report units (:meth:`WorkspaceLimits.to_report`)."""
+        return self.limits.to_report(self.rod_diameter)
+
     def evaluate(self, R: ArrayLike) -> PoseLimits:
         """All checks and diagnostics for orientations ``(..., 3, 3)`` (see the module doc)."""
         X, shape = self._columns(R)
@@ -513,7 +575,7 @@ def _segment_to_z_segment(
 
 
 def evaluate_limits(
-    mech: Mechanism, R: ArrayLike, limits: WorkspaceLimits | None = None
+    mech: MechanismLike, R: ArrayLike, limits: WorkspaceLimits | None = None
 ) -> PoseLimits:
     """Check every limit of the module docstring for orientations ``R`` ``(..., 3, 3)``.
 
