@@ -1,4 +1,13 @@
-"""``pm-pin workspace``: tilt cone, torsion range and conditioning."""
+"""``pm-pin workspace``: tilt cone, torsion range and conditioning.
+
+A thin alias of ``pm-pin machine workspace --orientations`` on the paper's machine:
+the mechanism of ``--params`` as the machine path's engine
+(:class:`~pm_pin.machine.engines.PaperEngine`), whose evaluator is the paper's
+:class:`~pm_pin.psus.workspace.LimitEvaluator` with the flags' limits, through the
+same searches and printing (:func:`pm_pin.cli.machine_workspace.orientation_run`),
+at the paper's ray step (0.25 deg). Its outputs are those of
+``workspace_summary(Mechanism(params), ...)``.
+"""
 
 from __future__ import annotations
 
@@ -17,14 +26,14 @@ from pm_pin.cli._common import (
     wrote,
 )
 
+#: The paper's scan step of the rays before bisection [deg].
+PAPER_RAY_STEP_DEG = 0.25
+
 
 def _cmd_workspace(args: argparse.Namespace) -> int:
-    from pm_pin.psus.workspace import (
-        WorkspaceLimits,
-        estimate_scan,
-        plot_workspace,
-        workspace_summary,
-    )
+    from pm_pin.cli.machine_workspace import orientation_run, print_orientations
+    from pm_pin.machine.engines import PaperEngine
+    from pm_pin.psus.workspace import WorkspaceLimits, estimate_scan
 
     if args.plot:
         output_file(args.plot, "--plot")
@@ -51,30 +60,20 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
         max_type1_condition=args.max_condition,
         max_type2_condition=args.max_condition,
     )
-    summary = workspace_summary(
-        mech,
-        resolution_deg=args.resolution_deg,
-        limits=limits,
-        progress=not args.no_progress,
-        max_bytes=budget,
+    engine = PaperEngine(mech)
+    summary = orientation_run(
+        engine,
+        engine.orientation_evaluator(limits),
+        args.resolution_deg,
+        PAPER_RAY_STEP_DEG,
+        not args.no_progress,
+        budget,
+        args.plot,
     )
-    if args.plot:
-        plot_workspace(summary, args.plot)
     if args.json:
         print(json.dumps(summary))
     else:
-        lo, hi = summary["torsion_range_deg"]
-        c_lo, c_hi = summary["torsion_limit_causes"]
-        print(f"Orientation workspace of {mech!r}")
-        print(
-            f"  tilt cone (every azimuth, zero torsion): {summary['tilt_cone_deg']:.2f} deg, "
-            f"limited by {summary['tilt_cone_cause']}"
-        )
-        print(f"  torsion range at zero tilt: [{lo:.2f}, {hi:.2f}] deg, limited by {c_lo} / {c_hi}")
-        print(
-            f"  reachable fraction of the box (SO(3) volume): {summary['reachable_fraction']:.4f}"
-        )
-        print(f"  global conditioning index (GCI): {summary['gci']:.4f}")
+        print_orientations(summary, repr(mech))
     if args.plot:
         wrote("workspace", args.plot, "polar tilt map and torsion plot")
     return 0
@@ -87,10 +86,11 @@ def register(sub: argparse._SubParsersAction[Parser]) -> None:
         help="orientation workspace: tilt cone, torsion range, conditioning",
         description="The paper's orientation workspace: tilt cone and torsion range (bisected "
         "rays), and over a grid in azimuth, tilt and torsion the SO(3)-weighted reachable "
-        "fraction, GCI and condition numbers. These are paper-only analyses; the task-grid "
-        "slices of any machine (A-B slices for this one) are `pm-pin machine workspace "
-        "machines/psus_paper/psus_paper.toml`, which classifies poses with the same "
-        "evaluator.",
+        "fraction, GCI and condition numbers. Any machine whose task has A B C gets the same "
+        "searches from `pm-pin machine workspace MACHINE.toml --orientations`; this command "
+        "runs them on the paper's closed form. The task-grid slices of any machine (A-B "
+        "slices for this one) are `pm-pin machine workspace "
+        "machines/psus_paper/psus_paper.toml`.",
     )
     p.add_argument(
         "--resolution-deg",

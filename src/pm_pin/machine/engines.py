@@ -47,6 +47,7 @@ from pm_pin.machine.protocol import (
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
     from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.workspace.limits import LimitEvaluator, WorkspaceLimits
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -592,6 +593,14 @@ class PaperEngine:
     def effective_inertia(self) -> FloatArray:
         """diag(V^T M V) at home [kg]."""
         return self.mech.dynamics().effective_inertia(self.mech.pinocchio().q_home)
+
+    # ------------------------------------------------ orientation workspace (issue 24)
+    def orientation_evaluator(self, limits: WorkspaceLimits | None = None) -> LimitEvaluator:
+        """The paper's classifier of orientations with ``limits`` (default
+        :class:`~pm_pin.psus.workspace.WorkspaceLimits`): the
+        :class:`~pm_pin.orientation_workspace.protocol.OrientationEvaluator` of this
+        engine, so the machine path's orientation searches give the paper's numbers."""
+        return self.mech.orientation_evaluator(limits)
 
 
 def engine_of(obj: Machine | Mechanism) -> ChainEngine | PaperEngine:

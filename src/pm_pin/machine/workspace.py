@@ -342,15 +342,7 @@ def _map_chain(engine: ChainEngine, sl: Slice, T: FloatArray, kmax: float) -> Sl
     solved = engine.solve_grid(P, R)
     if solved is not None:  # the compiled walk, then every measure stacked
         Qs = engine.grid_q[solved]
-        qa, c1, c2, s2, s1, inv = engine.pose_measures_batch(Qs, cols)
-        c = np.zeros(len(Qs), dtype=np.int8)
-        t1 = ~(c1 <= kmax) | ((home1 != 0) & (s1 != home1))
-        t2 = ~(c2 <= kmax) | ((home2 != 0) & (s2 != home2))
-        c[t2] = Cause.TYPE2_SINGULARITY
-        c[t1] = Cause.TYPE1_SINGULARITY
-        qp = Qs[:, pidx]
-        c[np.any(qp < plo - 1e-9, axis=1) | np.any(qp > phi + 1e-9, axis=1)] = Cause.JOINT_LIMIT
-        c[np.any(qa < lo - 1e-12, axis=1) | np.any(qa > hi + 1e-12, axis=1)] = Cause.ACTUATOR_RANGE
+        c, qa, c1, c2, inv = classify_solved(engine, Qs, cols, kmax, (home1, home2))
         cause[~solved] = Cause.NO_ASSEMBLY
         cause[solved] = c
         act[solved], k1[solved], k2[solved] = qa, c1, c2
@@ -383,6 +375,37 @@ def _map_chain(engine: ChainEngine, sl: Slice, T: FloatArray, kmax: float) -> Sl
             else:
                 dex[i, j] = inv
     return SliceMap(sl, cause, k1, k2, dex, act)
+
+
+def classify_solved(
+    engine: ChainEngine, Q: FloatArray, cols: list[int], kmax: float, home_signs: tuple[int, int]
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The :class:`Cause` of N solved q (N, nq), all measures stacked.
+
+    Args:
+        engine: The machine's engine.
+        Q: Solved joint vectors (N, nq).
+        cols: The task rows (in [G; J]'s twist order) of the dexterity.
+        kmax: Threshold of both singularity types.
+        home_signs: sign det [G; J] and sign det G_p at home (0: undefined, not checked).
+
+    Returns:
+        cause (N,) int8, machine values (N, na), type I and type II condition numbers,
+        and the dexterity 1 / cond of the actuation Jacobian on ``cols`` (N,).
+    """
+    home1, home2 = home_signs
+    pidx, plo, phi = engine.passive_limits()
+    lo, hi = engine.lower, engine.upper
+    qa, c1, c2, s2, s1, inv = engine.pose_measures_batch(Q, cols)
+    c = np.zeros(len(Q), dtype=np.int8)
+    t1 = ~(c1 <= kmax) | ((home1 != 0) & (s1 != home1))
+    t2 = ~(c2 <= kmax) | ((home2 != 0) & (s2 != home2))
+    c[t2] = Cause.TYPE2_SINGULARITY
+    c[t1] = Cause.TYPE1_SINGULARITY
+    qp = Q[:, pidx]
+    c[np.any(qp < plo - 1e-9, axis=1) | np.any(qp > phi + 1e-9, axis=1)] = Cause.JOINT_LIMIT
+    c[np.any(qa < lo - 1e-12, axis=1) | np.any(qa > hi + 1e-12, axis=1)] = Cause.ACTUATOR_RANGE
+    return c, qa, c1, c2, inv
 
 
 def _nearest_solved(Q: list[list[FloatArray | None]], i: int, j: int) -> FloatArray | None:
