@@ -102,6 +102,9 @@ STUDIES = Path(__file__).resolve().parents[1] / "studies"
 MACHINES = Path(__file__).resolve().parents[1] / "machines"
 DELTA = str(MACHINES / "kossel_delta" / "kossel_delta.toml")
 FIVE_BAR = str(MACHINES / "five_bar" / "five_bar.toml")
+HEXAPOD = str(MACHINES / "hexapod" / "hexapod.toml")
+#: Coarse task slices of the hexapod with its orientations' grid at 1 deg (minutes of chain IK).
+HEXAPOD_COARSE = ["--step-mm", "50", "--step-deg", "10", "--orientation-resolution-deg", "1"]
 
 
 def _cm() -> Any:
@@ -875,6 +878,24 @@ CLI: list[tuple[str, list[str], int, str]] = [
         ["machine", "workspace", FIVE_BAR, "--plot", "{tmp}/nope/map.png"],
         2,
         "--plot",
+    ),
+    (
+        "machine-workspace-orientations-without-abc",  # no orientation to search
+        ["machine", "workspace", FIVE_BAR, "--orientations"],
+        2,
+        "--orientations needs a task with A B C; five_bar's is X Y",
+    ),
+    (
+        "machine-workspace-orientation-plot-alone",
+        ["machine", "workspace", FIVE_BAR, "--orientation-plot", "{tmp}/o.png"],
+        2,
+        "--orientation-plot needs --orientations",
+    ),
+    (
+        "machine-workspace-orientations-over-the-time-budget",  # timed, then refused
+        ["machine", "workspace", HEXAPOD, "--orientations", *HEXAPOD_COARSE, "--max-time-s", "5"],
+        2,
+        "coarsen --orientation-resolution-deg",
     ),
     (
         "study-out-exists",  # the command line's words (--resume), not the API's (resume=True)
