@@ -253,8 +253,10 @@ def orientation_summary(
         engine: The machine's engine (task with A B C).
         resolution_deg: Grid step of the map [deg].
         ray_step_deg: Scan step of the rays before bisection [deg].
-        max_condition, limits: As :func:`orientation_evaluator`.
-        tilt_box_deg, torsion_box_deg: The map's box [deg].
+        max_condition: A :class:`ChainEngine`'s singularity threshold (>= 1).
+        limits: A :class:`PaperEngine`'s limits (:func:`orientation_evaluator`).
+        tilt_box_deg: The map's tilt range [deg].
+        torsion_box_deg: The map's torsion range [deg].
         progress: Progress on stderr.
         max_bytes: Memory budget of the map [bytes].
         evaluator: A prebuilt evaluator of ``engine`` (then ``max_condition`` and
