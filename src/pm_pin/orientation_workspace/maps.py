@@ -133,7 +133,7 @@ class MapDigest:
     Attributes:
         azimuth, tilt, torsion: The grids [rad].
         stats: The :class:`MapStats` of the whole grid.
-        reason0: Reason per (azimuth, tilt) at the torsion nearest 0, int8.
+        reason0: Cause code per (azimuth, tilt) at the torsion nearest 0, int8.
         kappa0: cond(J) there (NaN where unreachable), float32.
         torsion_lo, torsion_hi: Per (azimuth, tilt), the reachable torsion run
             around 0 on the grid [rad] (NaN where the zero-torsion pose is unreachable).
@@ -165,7 +165,7 @@ class MapDigest:
 
 @dataclass
 class WorkspaceMap:
-    """Reason code and cond(J) on a regular (azimuth, tilt, torsion) grid.
+    """Cause code and cond(J) on a regular (azimuth, tilt, torsion) grid.
 
     Attributes:
         azimuth: Grid of phi [rad], ``(n_az,)`` (periodic: 2 pi excluded).

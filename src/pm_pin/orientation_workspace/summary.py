@@ -72,7 +72,7 @@ def workspace_summary(
         progress: Report progress on stderr: a tqdm bar on a terminal, else a heartbeat
             line every 10 s (:func:`pm_pin._progress.progress`).
         max_bytes: Memory budget [bytes] of the grid scan: the grid's statistics are
-            streamed (:func:`~pm_pin.psus.workspace.maps.map_digest`), so memory grows
+            streamed (:func:`~pm_pin.orientation_workspace.maps.map_digest`), so memory grows
             with the square of 1 / resolution; past the budget the call is refused
             with the estimate.
         ray_step_deg: Scan step of the tilt and torsion rays before their bisection [deg]
