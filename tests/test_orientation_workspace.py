@@ -26,6 +26,7 @@ import pytest
 
 from pm_pin import Mechanism, MechanismParams
 from pm_pin.cli import main
+from pm_pin.errors import InvalidArgument
 from pm_pin.machine.engines import ChainEngine, PaperEngine
 from pm_pin.machine.model import Machine
 from pm_pin.machine.orientations import ChainOrientationEvaluator, orientation_evaluator
@@ -151,6 +152,8 @@ def test_evaluators_follow_the_protocol() -> None:
     assert as_evaluator(chain, "ignored") is chain
     with pytest.raises(TypeError, match="orientation_evaluator"):
         as_evaluator(object())
+    with pytest.raises(InvalidArgument, match="five_bar's task X Y has no A B C"):
+        orientation_evaluator(engine("five_bar"))
 
 
 def _rot(axis: int, a: float) -> np.ndarray:
@@ -212,10 +215,13 @@ def test_the_hexapod_tilt_cone_is_bounded_by_leg_travel() -> None:
     p = np.array([0.0, 0.0, 0.25])  # the file's home X Y Z
     lo_len, hi_len = eng.lower, eng.upper
 
-    def inside(tilt: float) -> bool:
+    def out_of_range(tilt: float) -> np.ndarray:
         R = tilt_torsion(az, tilt, 0.0)
         length = np.linalg.norm(p + plat @ R.T - base, axis=1)
-        return bool(np.all((length >= lo_len) & (length <= hi_len)))
+        return (length < lo_len) | (length > hi_len)
+
+    def inside(tilt: float) -> bool:
+        return not np.any(out_of_range(tilt))
 
     home = np.linalg.norm(p + plat - base, axis=1)
     np.testing.assert_allclose(home, eng.machine.ik(eng.machine.home_task), atol=1e-9)
@@ -227,6 +233,7 @@ def test_the_hexapod_tilt_cone_is_bounded_by_leg_travel() -> None:
     ray = tilt_limits(ev, [az], step=math.radians(1.0))
     assert ray.limit[0] == pytest.approx(lo, abs=2e-7)
     assert ray.cause(0) == "actuator_range"
+    assert ray.leg[0] == np.flatnonzero(out_of_range(hi))[0] + 1  # the leg, 1..6
 
 
 @pytest.mark.slow  # three hexapod searches, about 10 s
