@@ -56,7 +56,7 @@ MODULES = {
     "machine/file": 40,
     "machine/engines": 20,
     "machine/workspace": 12,
-    "machine/orientations": 6,
+    "machine/orientations": 7,
     "core/grid": 10,
     "planning/machine_topp": 10,
     # issue 27: the any-machine code of issue 24 (tools/mutants/machine.toml)

@@ -9,6 +9,7 @@
 - the chain evaluator (chain IK on ``machines/psus_paper``, no closed form) classifies
   reachable / unreachable as the closed form does away from the boundary, and its
   condition number is the closed form's cond(J);
+- a pose that Newton from home misreads is solved again by continuation;
 - the hexapod's tilt cone at home is bounded by its leg travel, and one ray's limit is
   the bisection of leg lengths computed by hand from the genhexkins points.
 """
@@ -30,6 +31,7 @@ from pm_pin.errors import InvalidArgument
 from pm_pin.machine.engines import ChainEngine, PaperEngine
 from pm_pin.machine.model import Machine
 from pm_pin.machine.orientations import ChainOrientationEvaluator, orientation_evaluator
+from pm_pin.machine.workspace import Cause
 from pm_pin.orientation_workspace import (
     OrientationEvaluator,
     as_evaluator,
@@ -38,7 +40,7 @@ from pm_pin.orientation_workspace import (
     tilt_limits,
     workspace_summary,
 )
-from pm_pin.psus.workspace import LimitEvaluator, WorkspaceLimits, plot_workspace
+from pm_pin.psus.workspace import LimitEvaluator, Reason, WorkspaceLimits, plot_workspace
 from pm_pin.rotations import tilt_torsion
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -191,6 +193,20 @@ def test_chain_ik_classifies_the_paper_as_its_closed_form() -> None:
     both = (code == 0) & (p_code == 0)
     # the chain's cond of ds/d(omega) (from [G; J]) is the closed form's cond(J)
     np.testing.assert_allclose(kappa[both], p_kappa[both], rtol=1e-7)
+
+
+def test_a_pose_newton_from_home_misreads_is_solved_again_by_continuation() -> None:
+    """Newton from home lands this pose (68 deg of tilt) in an assembly with a universal
+    joint turned by pi, read as a type I singularity; the continuation along the geodesic
+    from home in 10-degree steps finds the working mode's solution, beyond a type II
+    singularity as the closed form says (det K of the other sign)."""
+    ev = ChainOrientationEvaluator(engine("psus_paper"))
+    R = tilt_torsion(4.9335162932332315, 1.1888933737611431, -1.1066584654895446)[None]
+    first = ev._classify(*ev._solve(R))[0]
+    assert first[0] == Cause.TYPE1_SINGULARITY
+    assert ev.codes(R)[0][0] == Cause.TYPE2_SINGULARITY
+    paper = LimitEvaluator(Mechanism(), WorkspaceLimits.unlimited())
+    assert paper.codes(R)[0][0] == Reason.TYPE2_SINGULARITY
 
 
 def _hexapod_points() -> tuple[np.ndarray, np.ndarray]:

@@ -21,9 +21,12 @@ run on an :class:`~pm_pin.orientation_workspace.protocol.OrientationEvaluator`;
   :class:`~pm_pin.psus.workspace.LimitEvaluator` (closed form), so that
   ``pm-pin workspace`` is this path with the paper's numbers.
 
-Each IK starts from home (no continuation along a ray): a reachable orientation that
-Newton from home carries into another working or assembly mode is reported as a
-singularity (the sign check), one where it does not converge as no assembly.
+Each IK starts from home (the grid's and the rays' poses come in any order). Newton
+from home can fail to converge, or land in another working or assembly mode (read as a
+singularity by the sign check): a pose classified no assembly or singular is solved
+again by continuation along its geodesic from home, in steps of at most
+:data:`RETRY_STEP`, each from the last in its working mode, and takes that solution's
+class where every step converged.
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ from pm_pin.orientation_workspace import (
     estimate_scan,
     workspace_summary,
 )
-from pm_pin.rotations import tilt_torsion
+from pm_pin.rotations import exp_so3, log_so3, tilt_torsion
 
 IntArray = NDArray[np.int8]
 
@@ -62,6 +65,10 @@ IntArray = NDArray[np.int8]
 DEFAULT_RESOLUTION_DEG = 5.0
 #: Scan step of its rays before bisection [deg] unless told.
 DEFAULT_RAY_STEP_DEG = 1.0
+#: Largest rotation of one continuation step when a pose is solved again [rad] (10 deg).
+RETRY_STEP = math.radians(10.0)
+#: The causes after which a pose is solved again by continuation from home.
+_RETRIED = (Cause.NO_ASSEMBLY, Cause.TYPE1_SINGULARITY, Cause.TYPE2_SINGULARITY)
 
 
 class ChainOrientationEvaluator:
@@ -107,18 +114,23 @@ class ChainOrientationEvaluator:
             code[sl], index[sl], kappa[sl] = self._block(flat[sl])
         return code.reshape(shape), index.reshape(shape), kappa.reshape(shape)
 
+    def _targets(self, n: int) -> FloatArray | None:
+        """Tool-frame positions of n targets: the held one on the task's X Y Z rows."""
+        eng = self.engine
+        if not eng._pos_rows:
+            return None
+        P = np.tile(eng.machine._rest_position, (n, 1))
+        P[:, eng._pos_rows] = self.position[eng._pos_rows]
+        return P
+
     def _solve(self, R: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
         """Full q (N, nq) of N orientations at the held position, each from home."""
         eng, m = self.engine, self.engine.machine
         core, n = eng.cm._core, len(R)
-        P = None
-        if eng._pos_rows:
-            P = np.tile(m._rest_position, (n, 1))
-            P[:, eng._pos_rows] = self.position[eng._pos_rows]
         if core is not None and m.tool_frame in core.frames:
             res = core.ik_batch(
                 m.tool_frame,
-                P,
+                self._targets(n),
                 R,
                 guess=self._q_home,
                 path=False,
@@ -136,11 +148,38 @@ class ChainOrientationEvaluator:
                 Q[k], ok[k] = q, True
         return Q, ok
 
-    def _block(self, R: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
-        Q, ok = self._solve(R)
-        code = np.full(len(R), Cause.NO_ASSEMBLY, dtype=np.int8)
-        index = np.zeros(len(R), dtype=np.int8)
-        kappa = np.full(len(R), np.nan)
+    def _continue(self, R: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+        """Full q (N, nq) of N orientations reached from home along each one's geodesic,
+        in steps of at most :data:`RETRY_STEP` [rad], each solve from the last in its
+        working mode; a pose is solved where every step converged. None without the
+        compiled core."""
+        eng, m = self.engine, self.engine.machine
+        core, n = eng.cm._core, len(R)
+        if core is None or m.tool_frame not in core.frames or n == 0:
+            return None
+        R0 = np.asarray(eng.home_pose()[1], dtype=float)
+        rotvec = log_so3(R @ R0.T)
+        steps = max(1, math.ceil(float(np.max(np.linalg.norm(rotvec, axis=1))) / RETRY_STEP))
+        P = self._targets(n)
+        Q = np.tile(self._q_home, (n, 1))
+        ok = np.ones(n, dtype=bool)
+        for j in range(1, steps + 1):
+            Rj = exp_so3(rotvec * (j / steps)) @ R0
+            res = core.ik_batch(
+                m.tool_frame, P, Rj, guess=Q, path=False, tol=1e-12, check_rotation=False
+            )
+            ok &= res.ok
+            Q = np.where(ok[:, None], res.q, Q)
+        return Q, ok
+
+    def _classify(
+        self, Q: FloatArray, ok: NDArray[np.bool_]
+    ) -> tuple[IntArray, IntArray, FloatArray]:
+        """Cause, actuator 1..n out of range and kappa of N solves (unsolved: no assembly)."""
+        n = len(Q)
+        code = np.full(n, Cause.NO_ASSEMBLY, dtype=np.int8)
+        index = np.zeros(n, dtype=np.int8)
+        kappa = np.full(n, np.nan)
         if np.any(ok):
             c, qa, _, _, inv = classify_solved(
                 self.engine, Q[ok], self._cols, self.max_condition, self._home_signs
@@ -152,6 +191,18 @@ class ChainOrientationEvaluator:
             index[ok] = np.where(c == Cause.ACTUATOR_RANGE, first, 0)
             with np.errstate(divide="ignore"):
                 kappa[ok] = np.where(c == Cause.OK, 1.0 / inv, np.nan)
+        return code, index, kappa
+
+    def _block(self, R: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+        code, index, kappa = self._classify(*self._solve(R))
+        # Newton from home may not converge, or land in another working or assembly mode
+        # (then read as a singularity): those poses are solved again by continuation
+        retry = np.flatnonzero(np.isin(code, _RETRIED))
+        cont = self._continue(R[retry]) if retry.size else None
+        if cont is not None:
+            c2, i2, k2 = self._classify(*cont)
+            take = retry[cont[1]]
+            code[take], index[take], kappa[take] = c2[cont[1]], i2[cont[1]], k2[cont[1]]
         return code, index, kappa
 
     def limits_report(self) -> dict[str, Any]:
