@@ -53,6 +53,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.machine.model import Machine
     from pm_pin.psus.dynamics import MechanismSimulation as PaperSimulation
     from pm_pin.psus.mechanism import Mechanism
+    from pm_pin.psus.workspace.limits import LimitEvaluator, WorkspaceLimits
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -796,6 +797,14 @@ class PaperEngine:
             actuators=acts,
         )
         return Machine(spec, mech.pinocchio())
+
+    # ------------------------------------------------ orientation workspace (issue 24)
+    def orientation_evaluator(self, limits: WorkspaceLimits | None = None) -> LimitEvaluator:
+        """The paper's classifier of orientations with ``limits`` (default
+        :class:`~pm_pin.psus.workspace.WorkspaceLimits`): the
+        :class:`~pm_pin.orientation_workspace.protocol.OrientationEvaluator` of this
+        engine, so the machine path's orientation searches give the paper's numbers."""
+        return self.mech.orientation_evaluator(limits)
 
 
 def engine_of(obj: Machine | Mechanism) -> ChainEngine | PaperEngine:
