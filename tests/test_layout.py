@@ -118,15 +118,16 @@ def test_no_import_cycle_inside_a_subpackage() -> None:
 
 #: The parts above ``chain`` that reach the paper's closed form only through an engine
 #: (:mod:`pm_pin.machine.engines`: ``as_engine``, ``PaperEngine``), and the modules there
-#: exempt. ``machine.engines`` *is* the paper's implementation of the protocol;
-#: ``machine.workspace`` classifies the paper's poses with its ``LimitEvaluator`` and is
-#: being reworked on its own (issue 24's workspace part), so it is left out here.
+#: exempt: ``machine.engines`` *is* the paper's implementation of the protocol (the slice
+#: maps of ``machine.workspace`` classify the paper's poses through
+#: ``PaperEngine.classify_orientations``, the orientation searches through
+#: ``PaperEngine.orientation_evaluator``).
 THROUGH_THE_ENGINE = ("planning", "machine", "drive")
-ENGINE_EXEMPT = {"pm_pin.machine.engines", "pm_pin.machine.workspace"}
+ENGINE_EXEMPT = {"pm_pin.machine.engines"}
 
 
 def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() -> None:
-    """planning/*, machine/* (but engines.py and workspace.py) and drive/* import nothing
+    """planning/*, machine/* (but engines.py) and drive/* import nothing
     of ``pm_pin.psus``, not even for type hints (issue 24: "no module above chain calls the
     paper's classes except through the protocol"). Their entry points still take the
     paper's ``Mechanism`` and wrap it (``as_engine``).

@@ -806,6 +806,28 @@ class PaperEngine:
         engine, so the machine path's orientation searches give the paper's numbers."""
         return self.mech.orientation_evaluator(limits)
 
+    def classify_orientations(
+        self,
+        R: FloatArray,
+        limits: WorkspaceLimits | None = None,
+        max_condition: float | None = None,
+    ) -> tuple[NDArray[np.int8], FloatArray, FloatArray, FloatArray]:
+        """The paper's classification of orientations ``R`` (N, 3, 3), for the machine
+        workspace's slices: each pose's :class:`~pm_pin.psus.workspace.Reason` code, the
+        worst leg's kappa_I, kappa_II and the slider travels [m] (N, 3) (inf where not
+        reached). ``limits``: a :class:`~pm_pin.psus.workspace.WorkspaceLimits` (default:
+        ``pm-pin workspace``'s), both condition thresholds set to ``max_condition`` where
+        given."""
+        from dataclasses import replace
+
+        from pm_pin.psus.workspace import WorkspaceLimits
+
+        lim = WorkspaceLimits() if limits is None else limits
+        if max_condition is not None:
+            lim = replace(lim, max_type1_condition=max_condition, max_type2_condition=max_condition)
+        pl = self.orientation_evaluator(lim).evaluate(R)
+        return pl.reason, np.max(pl.type1_condition, axis=-1), pl.type2_condition, pl.s
+
 
 def engine_of(obj: Machine | Mechanism) -> ChainEngine | PaperEngine:
     """The engine of a machine (chain) or of the paper's mechanism (closed form)."""

@@ -289,17 +289,10 @@ def map_slice(
 
 
 def _map_paper(engine: PaperEngine, sl: Slice, T: FloatArray, kmax: float, limits: Any) -> SliceMap:
-    from dataclasses import replace
-
-    from pm_pin.psus.workspace import LimitEvaluator, WorkspaceLimits
-
-    lim = WorkspaceLimits() if limits is None else limits
-    lim = replace(lim, max_type1_condition=kmax, max_type2_condition=kmax)
-    ev = LimitEvaluator(engine.mech, lim)
     shape = T.shape[:2]
     _, R = task_poses(engine, T.reshape(-1, T.shape[-1]))
-    pl = ev.evaluate(R)
-    cause = _PAPER_CAUSE[pl.reason].reshape(shape)
+    reason, kappa1, kappa2, travel = engine.classify_orientations(R, limits, kmax)
+    cause = _PAPER_CAUSE[reason].reshape(shape)
     ok = cause == Cause.OK
     J = np.full((len(R), 3, 3), np.nan)
     if np.any(ok.ravel()):
@@ -310,12 +303,12 @@ def _map_paper(engine: PaperEngine, sl: Slice, T: FloatArray, kmax: float, limit
     if np.any(ok):
         sv = np.linalg.svd(J[ok.ravel()][:, :, cols], compute_uv=False)
         dex[ok.ravel()] = sv[:, -1] / sv[:, 0]
-    s = np.where(np.isfinite(pl.s), pl.s, np.nan).reshape(*shape, 3)
+    s = np.where(np.isfinite(travel), travel, np.nan).reshape(*shape, 3)
     return SliceMap(
         sl,
         cause.astype(np.int8),
-        np.max(pl.type1_condition, axis=-1).reshape(shape),
-        pl.type2_condition.reshape(shape),
+        kappa1.reshape(shape),
+        kappa2.reshape(shape),
         dex.reshape(shape),
         s,
     )
