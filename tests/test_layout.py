@@ -139,7 +139,8 @@ def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() ->
       (its MJCF), ``export/linuxcnc_driver.py`` (drives that configuration; it imports
       nothing of pm_pin itself);
     - ``calibration/*``: fits ``MechanismParams`` to measurements;
-    - ``study/*``: design studies vary ``MechanismParams`` (tilt cone, torsion, GCI);
+    - ``study/*``: design studies vary ``MechanismParams`` and build each candidate, then
+      evaluate it through its engine (the next test);
     - ``reproduce.py``: the paper's figures and tables from its mechanism;
     - ``cli/*``: builds the paper's ``Mechanism`` from the flags and hands it over.
     """
@@ -171,6 +172,36 @@ def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() ->
         if hits:
             calls[m] = hits
     assert not calls, f"the paper's Mechanism used directly (go through its engine): {calls}"
+
+
+def test_a_design_study_builds_the_paper_and_evaluates_it_through_its_engine() -> None:
+    """study/* varies the paper's parameters, so it imports the parameter record
+    (``psus.params``), the class it builds a candidate with (``psus.mechanism``) and the
+    paper's limit settings and cause codes as data (``psus.workspace``), and nothing else
+    of ``pm_pin.psus``; it evaluates a candidate only through its engine (the
+    orientation searches on ``PaperEngine.orientation_evaluator``, sizing on the
+    engine): no ``.mech`` attribute and no call on a ``mech`` name."""
+    allowed = {"pm_pin.psus.params", "pm_pin.psus.mechanism", "pm_pin.psus.workspace"}
+    study = [m for m in IMPORTS if _part(m) == "study"]
+    assert len(study) >= 8, study
+    bad = {m: sorted(d for d in IMPORTS[m] if _part(d) == "psus" and d not in allowed)
+           for m in study}  # fmt: skip
+    assert not {m: d for m, d in bad.items() if d}, bad
+    for m in study:
+        path = SRC.parent.joinpath(*m.split(".")).with_suffix(".py")
+        if not path.exists():
+            path = path.with_suffix("") / "__init__.py"
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        hits = [
+            node.lineno
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute)
+            and (
+                node.attr == "mech"
+                or (isinstance(node.value, ast.Name) and node.value.id == "mech")
+            )
+        ]
+        assert not hits, f"{m}: the paper's Mechanism used directly at lines {hits}"
 
 
 @pytest.mark.integration

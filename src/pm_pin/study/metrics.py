@@ -29,12 +29,18 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from pm_pin.drive.drive import Drive
-from pm_pin.psus.workspace import LimitEvaluator, RayLimits, WorkspaceMap, tilt_cone, workspace_map
-from pm_pin.psus.workspace import torsion_limits as _torsion_limits
+from pm_pin.machine.engines import MechanismLike, PaperEngine, as_engine
+from pm_pin.orientation_workspace import (
+    OrientationEvaluator,
+    RayLimits,
+    WorkspaceMap,
+    tilt_cone,
+    workspace_map,
+)
+from pm_pin.orientation_workspace import torsion_limits as _torsion_limits
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.drive.sizing import SizingReport
-    from pm_pin.psus.mechanism import Mechanism
     from pm_pin.study.task import Task
 
 MetricKind = Literal["float", "bool", "str"]
@@ -45,20 +51,24 @@ class EvalContext:
     """One candidate under evaluation; shared intermediate results are computed once, lazily.
 
     Attributes:
-        mech: The candidate's mechanism (payload of the task applied).
+        engine: The candidate's engine (its mechanism, payload of the task applied,
+            behind the protocol: :class:`~pm_pin.machine.engines.PaperEngine`).
         task: The task.
         drive: The drive of every axis.
     """
 
-    def __init__(self, mech: Mechanism, task: Task, drive: Drive) -> None:
-        self.mech = mech
+    def __init__(self, mech: MechanismLike, task: Task, drive: Drive) -> None:
+        eng = as_engine(mech)
+        if not isinstance(eng, PaperEngine):
+            raise TypeError(f"a design study varies the paper's mechanism, got {type(eng)}")
+        self.engine: PaperEngine = eng
         self.task = task
         self.drive = drive
 
     @cached_property
-    def evaluator(self) -> LimitEvaluator:
-        """The limit checks of the task's workspace settings."""
-        return LimitEvaluator(self.mech, self.task.workspace.limits)
+    def evaluator(self) -> OrientationEvaluator:
+        """The limit checks of the task's workspace settings (the engine's classifier)."""
+        return self.engine.orientation_evaluator(self.task.workspace.limits)
 
     @cached_property
     def workspace_map(self) -> WorkspaceMap:
@@ -112,7 +122,7 @@ class EvalContext:
         """The drive sized along each task trajectory."""
         from pm_pin.machine.sizing import size_drive
 
-        return [size_drive(self.mech, tr, self.drive) for tr in self.task.trajectories]
+        return [size_drive(self.engine, tr, self.drive) for tr in self.task.trajectories]
 
 
 @dataclass(frozen=True)
