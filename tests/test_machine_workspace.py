@@ -172,6 +172,27 @@ def test_the_papers_chain_agrees_with_its_closed_form_evaluator() -> None:
     assert np.allclose(paper.actuated[oracle], m.actuated[oracle], atol=1e-9)
 
 
+def test_the_papers_slice_takes_its_threshold_for_both_singularity_types() -> None:
+    """The paper engine's slice with max_condition placed between its points' kappa_II:
+    each point the loose map (1e12) found reachable is type I where that map's kappa_I
+    exceeds the threshold, else type II where its kappa_II does, else reachable (the
+    paper's precedence), both types occurring."""
+    from pm_pin.psus.mechanism import Mechanism
+
+    eng = PaperEngine(Mechanism())
+    sl = ws.default_slices(eng, span_angle=math.radians(44.0), step_angle=math.radians(3.0))[0]
+    first = ws.map_slice(eng, sl, 1e12)
+    ok = first.cause == ws.Cause.OK
+    kmax = float(np.quantile(first.type2[ok], 0.7))
+    m = ws.map_slice(eng, sl, kmax)
+    t1, t2 = first.type1 > kmax, first.type2 > kmax
+    want = np.where(
+        t1, ws.Cause.TYPE1_SINGULARITY, np.where(t2, ws.Cause.TYPE2_SINGULARITY, ws.Cause.OK)
+    )
+    assert np.array_equal(m.cause[ok], want[ok])
+    assert {int(ws.Cause.TYPE2_SINGULARITY), int(ws.Cause.OK)} <= set(want[ok].tolist())
+
+
 def test_a_map_over_its_time_budget_is_refused_with_the_estimate() -> None:
     from pm_pin.errors import InvalidArgument
 
