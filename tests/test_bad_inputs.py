@@ -40,11 +40,13 @@ from pm_pin.cli import main
 from pm_pin.drive import MOTORS, SCREWS, Drive
 from pm_pin.drive.sizing import size_profile
 from pm_pin.drive.transmission import AxisDrive
-from pm_pin.machine.engines import ChainEngine, EngineUnsupported
+from pm_pin.machine.engines import ChainEngine, EngineUnsupported, as_engine
 from pm_pin.machine.model import Machine
 from pm_pin.machine.simulation import simulate_drive
 from pm_pin.planning.jog import jog
 from pm_pin.planning.limits import RailFrictionTorque
+from pm_pin.planning.path import paper_path
+from pm_pin.planning.topp import time_optimal
 from pm_pin.psus.dynamics import RailFriction
 from pm_pin.psus.model import PsusModel
 from pm_pin.psus.workspace import LimitEvaluator, evaluate_limits, workspace_map
@@ -116,6 +118,18 @@ def _cm() -> Any:
 
 def _chain_engine(name: str) -> ChainEngine:
     return ChainEngine(Machine.load(MACHINES / name / f"{name}.toml"))
+
+
+class _ProtocolOnly:
+    """A MechanismModel and nothing more: a chain engine's protocol methods only."""
+
+    def __init__(self, eng: ChainEngine) -> None:
+        for k in (
+            "name", "task", "n_actuated", "lower", "upper", "payload_kg", "units", "home_pose",
+            "ik_poses", "fk_path", "motion", "conditioning", "actuation_jacobian",
+            "effective_inertia",
+        ):  # fmt: skip
+            setattr(self, k, getattr(eng, k))
 
 
 Case = tuple[str, Callable[[], Any], type[BaseException], str]
@@ -202,6 +216,18 @@ NOT_ROTATIONS: list[Case] = [
         lambda: simulate_drive(_chain_engine("psus_paper"), lambda t: np.zeros(3), 0.01),
         EngineUnsupported,
         "ChainEngine.simulate_drive is not available",
+    ),
+    (
+        "paper-planner-on-a-machine-engine",
+        lambda: time_optimal(_chain_engine("psus_paper"), paper_path("x"), grid=20),
+        InvalidArgument,
+        "the paper's planner runs the paper's mechanism, got ChainEngine",
+    ),
+    (
+        "engine-without-the-planners-calls",
+        lambda: as_engine(_ProtocolOnly(_chain_engine("five_bar"))),
+        InvalidArgument,
+        "has the protocol but not why_unreachable, ik_checked, leg_conditioning",
     ),
 ]
 

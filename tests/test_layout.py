@@ -124,6 +124,8 @@ def test_no_import_cycle_inside_a_subpackage() -> None:
 #: ``PaperEngine.orientation_evaluator``).
 THROUGH_THE_ENGINE = ("planning", "machine", "drive")
 ENGINE_EXEMPT = {"pm_pin.machine.engines"}
+#: Single modules of other parts that take the paper's mechanism the same way.
+ALSO_THROUGH_THE_ENGINE = {"pm_pin.export.gcode"}
 
 
 def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() -> None:
@@ -147,7 +149,9 @@ def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() ->
     checked = [
         m
         for m in IMPORTS
-        if _part(m) in THROUGH_THE_ENGINE and m not in ENGINE_EXEMPT and m != "pm_pin"
+        if (_part(m) in THROUGH_THE_ENGINE or m in ALSO_THROUGH_THE_ENGINE)
+        and m not in ENGINE_EXEMPT
+        and m != "pm_pin"
     ]
     assert len(checked) > 20, checked  # the three parts were found
     bad = {m: sorted(d for d in IMPORTS[m] if _part(d) == "psus") for m in checked}
@@ -180,7 +184,9 @@ def test_a_design_study_builds_the_paper_and_evaluates_it_through_its_engine() -
     paper's limit settings and cause codes as data (``psus.workspace``), and nothing else
     of ``pm_pin.psus``; it evaluates a candidate only through its engine (the
     orientation searches on ``PaperEngine.orientation_evaluator``, sizing on the
-    engine): no ``.mech`` attribute and no call on a ``mech`` name."""
+    engine): no ``.mech`` attribute and no call on a ``mech`` name, but in the one
+    accessor kept for metrics written against round two (``EvalContext.mech``, a
+    property)."""
     allowed = {"pm_pin.psus.params", "pm_pin.psus.mechanism", "pm_pin.psus.workspace"}
     study = [m for m in IMPORTS if _part(m) == "study"]
     assert len(study) >= 8, study
@@ -192,10 +198,18 @@ def test_a_design_study_builds_the_paper_and_evaluates_it_through_its_engine() -
         if not path.exists():
             path = path.with_suffix("") / "__init__.py"
         tree = ast.parse(path.read_text(encoding="utf-8"))
+        kept = {  # the body of EvalContext.mech (a property)
+            id(n)
+            for f in ast.walk(tree)
+            if isinstance(f, ast.FunctionDef) and f.name == "mech"
+            and any(isinstance(d, ast.Name) and d.id == "property" for d in f.decorator_list)
+            for n in ast.walk(f)
+        }  # fmt: skip
         hits = [
             node.lineno
             for node in ast.walk(tree)
-            if isinstance(node, ast.Attribute)
+            if id(node) not in kept
+            and isinstance(node, ast.Attribute)
             and (
                 node.attr == "mech"
                 or (isinstance(node.value, ast.Name) and node.value.id == "mech")

@@ -818,8 +818,6 @@ class PaperEngine:
         reached). ``limits``: a :class:`~pm_pin.psus.workspace.WorkspaceLimits` (default:
         ``pm-pin workspace``'s), both condition thresholds set to ``max_condition`` where
         given."""
-        from dataclasses import replace
-
         from pm_pin.psus.workspace import WorkspaceLimits
 
         lim = WorkspaceLimits() if limits is None else limits
@@ -948,10 +946,46 @@ def as_engine(obj: MechanismLike) -> EngineModel:
         else:
             _PAPER_ENGINES.move_to_end(id(obj))
         return eng
+    if isinstance(obj, EngineModel):
+        return obj
     if isinstance(obj, MechanismModel):
-        return obj  # type: ignore[return-value]
+        missing = [k for k in _ENGINE_EXTRA if not callable(getattr(obj, k, None))]
+        raise InvalidArgument(
+            "mechanism",
+            f"{type(obj).__name__} has the protocol but not {', '.join(missing)} "
+            "(EngineModel), which planning, jog and the stepper simulation call",
+        )
     raise InvalidArgument(
         "mechanism",
         "must be the paper's Mechanism or an engine (ChainEngine, PaperEngine), "
         f"got {type(obj).__name__}",
     )
+
+
+#: What EngineModel adds to MechanismModel (named in as_engine's refusal).
+_ENGINE_EXTRA = (
+    "why_unreachable",
+    "ik_checked",
+    "leg_conditioning",
+    "actuated_coordinates",
+    "simulate",
+    "as_machine",
+)
+
+
+def as_paper_engine(obj: MechanismLike, what: str) -> PaperEngine:
+    """:func:`as_engine` for the paper's own analyses (``what``, e.g. its planner): the
+    paper's Mechanism or its :class:`PaperEngine`.
+
+    Raises:
+        InvalidArgument: anything else, a machine file's engine included (its plans come
+            from :func:`pm_pin.planning.machine_topp.plan_machine`).
+    """
+    eng = as_engine(obj)
+    if not isinstance(eng, PaperEngine):
+        raise InvalidArgument(
+            "mechanism",
+            f"{what} runs the paper's mechanism, got {type(eng).__name__} (a machine file "
+            "plans with pm_pin.planning.machine_topp.plan_machine)",
+        )
+    return eng

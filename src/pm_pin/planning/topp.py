@@ -282,6 +282,9 @@ def _checked_poses(
     (:func:`~pm_pin.planning.feasibility.check_poses`, condition numbers up to
     ``max_condition``): the arguments' checks of :func:`time_optimal` and
     :func:`~pm_pin.planning.paper_plan.plan_paper`."""
+    from pm_pin.machine.engines import as_paper_engine
+
+    as_paper_engine(mech, "the paper's planner")  # before any work: a chain cannot run it
     n = validate.integer(grid, "grid", lo=10, hi=100_000)
     kappa = validate.positive(max_condition, "max_condition")
     if not isinstance(path, OrientationPath):

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from pm_pin.drive.drive import Drive
-from pm_pin.machine.engines import MechanismLike, PaperEngine, as_engine
+from pm_pin.machine.engines import MechanismLike, PaperEngine, as_paper_engine
 from pm_pin.orientation_workspace import (
     OrientationEvaluator,
     RayLimits,
@@ -41,6 +41,7 @@ from pm_pin.orientation_workspace import torsion_limits as _torsion_limits
 
 if TYPE_CHECKING:  # pragma: no cover
     from pm_pin.drive.sizing import SizingReport
+    from pm_pin.psus.mechanism import Mechanism
     from pm_pin.study.task import Task
 
 MetricKind = Literal["float", "bool", "str"]
@@ -58,12 +59,14 @@ class EvalContext:
     """
 
     def __init__(self, mech: MechanismLike, task: Task, drive: Drive) -> None:
-        eng = as_engine(mech)
-        if not isinstance(eng, PaperEngine):
-            raise TypeError(f"a design study varies the paper's mechanism, got {type(eng)}")
-        self.engine: PaperEngine = eng
+        self.engine: PaperEngine = as_paper_engine(mech, "a design study")
         self.task = task
         self.drive = drive
+
+    @property
+    def mech(self) -> Mechanism:
+        """The candidate's mechanism (the engine's; for metrics of the paper's own)."""
+        return self.engine.mech
 
     @cached_property
     def evaluator(self) -> OrientationEvaluator:
