@@ -112,6 +112,11 @@ def test_pm_pin_workspace_is_the_direct_summary(tmp_path, capsys, params, flags,
     direct = workspace_summary(mech, resolution_deg=6.0, limits=limits)
     _same(alias, json.loads(json.dumps(direct)))
     assert text == _old_text(direct, mech)
+    # and against what the command printed before it was an alias (the old code's run)
+    golden = ROOT / "tests" / "data" / "workspace_golden"
+    case = "default" if params is None else "params-file"
+    _same(alias, json.loads((golden / f"{case}.json").read_text()))
+    assert text == (golden / f"{case}.txt").read_text()
     plot_workspace(direct, tmp_path / "direct.png")
     assert (tmp_path / "alias.png").read_bytes() == (tmp_path / "direct.png").read_bytes()
 
