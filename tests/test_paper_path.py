@@ -232,3 +232,48 @@ def test_plan_paper_makes_the_papers_later_passes_where_they_gain(mech) -> None:
     new = plan_paper(mech, path, drive, limits="drive", grid=100)
     assert new.passes == old.passes
     assert new.duration == pytest.approx(old.duration, rel=1e-9)
+
+
+def test_outside_its_engine_nothing_touches_the_papers_mechanism() -> None:
+    """At run time, not by names: a Mechanism that records every attribute read made
+    from pm_pin code outside ``psus/`` and ``machine/engines.py`` goes through the paper's
+    planner (``plan_paper`` with a jerk limit, ``time_optimal``), sizing, a jog, its
+    G-code, the stepper simulation and a design study's metrics: none is recorded. The
+    same probe sees a read made from a module of the package (the check can fail)."""
+    import sys
+
+    from pm_pin.drive.drive import Drive as PaperDrive
+    from pm_pin.export.gcode import gcode_program
+    from pm_pin.machine.simulation import simulate_drive
+    from pm_pin.planning.jog import jog
+    from pm_pin.planning.paper_plan import plan_paper
+    from pm_pin.planning.path import paper_path
+    from pm_pin.rotations import rotation_xyz
+    from pm_pin.study.metrics import EvalContext
+    from pm_pin.study.task import Task
+
+    seen: list[tuple[str, int, str]] = []
+
+    class Probe(Mechanism):
+        def __getattribute__(self, name: str):  # any attribute
+            f = sys._getframe(1)
+            where = f.f_code.co_filename.replace("\\", "/")
+            if "/pm_pin/" in where and not name.startswith("__"):
+                rel = where.split("/pm_pin/", 1)[1]
+                if not rel.startswith("psus/") and rel != "machine/engines.py":
+                    seen.append((rel, f.f_lineno, name))
+            return object.__getattribute__(self, name)
+
+    probe = Probe()
+    plan = plan_paper(probe, paper_path("xyz"), grid=60, max_jerk=20.0)
+    time_optimal(probe, paper_path("x"), grid=40)
+    size_drive(probe, paper_motion("xyz", samples=101))
+    jog(probe, np.eye(3), rotation_xyz(0.05, 0.02, 0.0), samples=20)
+    gcode_program(plan.timing, probe)
+    simulate_drive(probe, lambda t: np.full(3, 0.1), 0.004)
+    ctx = EvalContext(probe, Task(), PaperDrive())
+    _ = ctx.tilt_cone, ctx.torsion
+    assert seen == [], seen[:10]
+    # the probe itself: a read made from code filed under planning/ is recorded
+    eval(compile("probe.params", "src/pm_pin/planning/any.py", "eval"), {"probe": probe})
+    assert seen == [("planning/any.py", 1, "params")]
