@@ -116,6 +116,30 @@ def test_no_import_cycle_inside_a_subpackage() -> None:
             visit(m, [])
 
 
+def _mech_uses(module: str, except_property: bool = False) -> list[str]:
+    """``"line: .attr"`` of every ``.mech`` attribute and every attribute of a ``mech``
+    name in ``module``'s source (``except_property``: not inside a property named
+    ``mech``, the one accessor a design study keeps)."""
+    path = SRC.parent.joinpath(*module.split(".")).with_suffix(".py")
+    if not path.exists():
+        path = path.with_suffix("") / "__init__.py"
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    kept = {
+        id(n)
+        for f in ast.walk(tree)
+        if except_property and isinstance(f, ast.FunctionDef) and f.name == "mech"
+        and any(isinstance(d, ast.Name) and d.id == "property" for d in f.decorator_list)
+        for n in ast.walk(f)
+    }  # fmt: skip
+    return [
+        f"{node.lineno}: .{node.attr}"
+        for node in ast.walk(tree)
+        if id(node) not in kept
+        and isinstance(node, ast.Attribute)
+        and (node.attr == "mech" or (isinstance(node.value, ast.Name) and node.value.id == "mech"))
+    ]
+
+
 #: The parts above ``chain`` that reach the paper's closed form only through an engine
 #: (:mod:`pm_pin.machine.engines`: ``as_engine``, ``PaperEngine``), and the modules there
 #: exempt: ``machine.engines`` *is* the paper's implementation of the protocol (the slice
@@ -158,23 +182,7 @@ def test_planning_machine_and_drive_reach_the_paper_only_through_its_engine() ->
     bad = {m: d for m, d in bad.items() if d}
     assert not bad, f"import pm_pin.psus (reach it through machine.engines.as_engine): {bad}"
     # nor call the Mechanism they were handed, or the one an engine holds (eng.mech)
-    calls = {}
-    for m in checked:
-        path = SRC.parent.joinpath(*m.split(".")).with_suffix(".py")
-        if not path.exists():
-            path = path.with_suffix("") / "__init__.py"
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        hits = [
-            f"{node.lineno}: .{node.attr}"
-            for node in ast.walk(tree)
-            if isinstance(node, ast.Attribute)
-            and (
-                node.attr == "mech"
-                or (isinstance(node.value, ast.Name) and node.value.id == "mech")
-            )
-        ]
-        if hits:
-            calls[m] = hits
+    calls = {m: hits for m in checked if (hits := _mech_uses(m))}
     assert not calls, f"the paper's Mechanism used directly (go through its engine): {calls}"
 
 
@@ -194,27 +202,7 @@ def test_a_design_study_builds_the_paper_and_evaluates_it_through_its_engine() -
            for m in study}  # fmt: skip
     assert not {m: d for m, d in bad.items() if d}, bad
     for m in study:
-        path = SRC.parent.joinpath(*m.split(".")).with_suffix(".py")
-        if not path.exists():
-            path = path.with_suffix("") / "__init__.py"
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        kept = {  # the body of EvalContext.mech (a property)
-            id(n)
-            for f in ast.walk(tree)
-            if isinstance(f, ast.FunctionDef) and f.name == "mech"
-            and any(isinstance(d, ast.Name) and d.id == "property" for d in f.decorator_list)
-            for n in ast.walk(f)
-        }  # fmt: skip
-        hits = [
-            node.lineno
-            for node in ast.walk(tree)
-            if id(node) not in kept
-            and isinstance(node, ast.Attribute)
-            and (
-                node.attr == "mech"
-                or (isinstance(node.value, ast.Name) and node.value.id == "mech")
-            )
-        ]
+        hits = _mech_uses(m, except_property=True)
         assert not hits, f"{m}: the paper's Mechanism used directly at lines {hits}"
 
 
